@@ -1,0 +1,21 @@
+//! The deterministic core of MELP (Model Embedded Linear Policies):
+//!
+//! - [`slip`]: the Spring-Loaded Inverted Pendulum template model — stance
+//!   integration with precise liftoff, ballistic flight, hop references,
+//!   the apex return map and its fixed points, batched in parallel;
+//! - [`policy`]: the sparse linear policy `a = W s` with a mask of
+//!   trainable entries;
+//! - [`ars`]: Augmented Random Search (V1, V2 and their top-b variants)
+//!   driven by ask/tell, with a counter-based RNG and a running observation
+//!   normalizer.
+//!
+//! Nothing here knows of Python; `melp_py` binds it.
+
+pub mod ars;
+pub mod error;
+pub mod io;
+pub mod ode;
+pub mod policy;
+pub mod slip;
+
+pub use error::{MelpError, Result};
