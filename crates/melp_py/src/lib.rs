@@ -1,1 +1,21 @@
-// placeholder
+//! `melp._core`: Python bindings of `slip_core`. Each binding only converts
+//! types (numpy arrays in and out), releases the GIL around long work, and
+//! turns a core error into a `ValueError` that names the argument. A panic
+//! in the core is caught and reported as a `ValueError` too; it never
+//! unwinds into Python.
+
+mod ars;
+mod convert;
+mod policy;
+mod slip;
+
+use pyo3::prelude::*;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    slip::register(m)?;
+    policy::register(m)?;
+    ars::register(m)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

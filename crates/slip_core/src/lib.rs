@@ -19,3 +19,4 @@ pub mod policy;
 pub mod slip;
 
 pub use error::{MelpError, Result};
+pub use nalgebra;

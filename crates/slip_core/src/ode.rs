@@ -7,6 +7,8 @@
 //! single step of any size from the start of the last step (used to land on
 //! an event time). The coefficients are Hairer's.
 
+#![allow(clippy::excessive_precision)] // Hairer's coefficients, as published.
+
 use nalgebra::SVector;
 
 /// Local error tolerances: the solver keeps the local error estimate of each

@@ -292,6 +292,15 @@ impl SparseLinearPolicy {
     }
 }
 
+/// Parses the JSON text of a policy file (not yet validated: see
+/// [`SparseLinearPolicy::from_file`]).
+pub fn parse_policy_file(text: &str) -> Result<PolicyFile> {
+    serde_json::from_str(text).map_err(|e| MelpError::Invalid {
+        name: "policy file",
+        message: e.to_string(),
+    })
+}
+
 /// `B` different policies applied to `B` observations in one parallel call:
 /// `actions[b] = W_b ((observations[b] - mean) / std)`.
 ///
@@ -306,7 +315,7 @@ pub fn act_batch(
     mean: &[f64],
     std: &[f64],
 ) -> Result<Vec<f64>> {
-    if n_observations == 0 || observations.len() % n_observations != 0 {
+    if n_observations == 0 || !observations.len().is_multiple_of(n_observations) {
         return Err(MelpError::Shape {
             name: "observations",
             expected: format!("B × {n_observations}"),
@@ -314,10 +323,9 @@ pub fn act_batch(
         });
     }
     let batch = observations.len() / n_observations;
-    let per_policy = if batch == 0 { 0 } else { weights.len() / batch };
-    if batch == 0
-        || per_policy == 0
-        || per_policy % n_observations != 0
+    let per_policy = weights.len().checked_div(batch).unwrap_or(0);
+    if per_policy == 0
+        || !per_policy.is_multiple_of(n_observations)
         || per_policy * batch != weights.len()
     {
         return Err(MelpError::Shape {

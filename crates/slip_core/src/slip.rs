@@ -94,6 +94,15 @@ pub fn energy(params: &SlipParams, state: &CartesianState) -> f64 {
         + 0.5 * params.stiffness * compression * compression
 }
 
+/// [`energy`] of each state, after checking that all are finite.
+pub fn energies(params: &SlipParams, states: &[CartesianState]) -> Result<Vec<f64>> {
+    params.validate()?;
+    for (i, state) in states.iter().enumerate() {
+        finite("states", state).map_err(|e| in_row(i, e))?;
+    }
+    Ok(states.iter().map(|s| energy(params, s)).collect())
+}
+
 /// Polar stance state `[r, theta, r', theta']` of a Cartesian state.
 fn to_polar(state: &CartesianState) -> Vector4<f64> {
     let [x, x_dot, z, z_dot] = *state;
@@ -245,13 +254,16 @@ fn validate_touchdown(params: &SlipParams, state: &CartesianState) -> Result<()>
     Ok(())
 }
 
+/// Polar stance states with their times (s since touchdown).
+type Timed = Vec<(f64, Vector4<f64>)>;
+
 /// What [`integrate_stance`] records besides the end of stance.
 #[derive(Debug, Default)]
 struct Recording {
     /// Accepted step times and polar states.
-    steps: Option<Vec<(f64, Vector4<f64>)>>,
+    steps: Option<Timed>,
     /// Uniform samples `(t, polar state)` at `t = i * dt`, `i = 0, 1, ...`.
-    grid: Option<(f64, Vec<(f64, Vector4<f64>)>)>,
+    grid: Option<(f64, Timed)>,
 }
 
 /// Integrates one stance phase from a validated touchdown state, locating

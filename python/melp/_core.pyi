@@ -1,0 +1,235 @@
+"""Type stubs of the Rust extension ``melp._core`` (see melp.slip, melp.policy, melp.ars)."""
+
+from collections.abc import Sequence
+from os import PathLike
+from typing import Any, overload
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__version__: str
+
+FloatArray = NDArray[np.float64]
+
+# ---------------------------------------------------------------- melp.slip
+
+class SlipParams:
+    """SLIP parameters (SI): mass (kg), leg_length (m), stiffness (N/m), gravity (m/s²)."""
+
+    def __init__(
+        self, mass: float, leg_length: float, stiffness: float, gravity: float = 9.81
+    ) -> None: ...
+    @property
+    def mass(self) -> float: ...
+    @property
+    def leg_length(self) -> float: ...
+    @property
+    def stiffness(self) -> float: ...
+    @property
+    def gravity(self) -> float: ...
+
+class StanceResult:
+    @property
+    def t(self) -> FloatArray:
+        """(n,) accepted step times, s since touchdown."""
+    @property
+    def states(self) -> FloatArray:
+        """(n, 4) COM states [x, xdot, z, zdot] relative to the foot."""
+    @property
+    def liftoff(self) -> FloatArray:
+        """(4,) COM state at liftoff (NaN on failure)."""
+    @property
+    def duration(self) -> float:
+        """Stance duration, s (the failure time on failure)."""
+    @property
+    def failure(self) -> str | None: ...
+
+class HopReference:
+    @property
+    def dt(self) -> float: ...
+    @property
+    def samples(self) -> FloatArray:
+        """(n, 7) rows [t, x, xdot, xddot, z, zdot, zddot]."""
+    @property
+    def t(self) -> FloatArray: ...
+    @property
+    def x(self) -> FloatArray: ...
+    @property
+    def xdot(self) -> FloatArray: ...
+    @property
+    def xddot(self) -> FloatArray: ...
+    @property
+    def z(self) -> FloatArray: ...
+    @property
+    def zdot(self) -> FloatArray: ...
+    @property
+    def zddot(self) -> FloatArray: ...
+    @property
+    def liftoff_time(self) -> float: ...
+    @property
+    def apex_time(self) -> float: ...
+    @property
+    def touchdown_time(self) -> float: ...
+    @property
+    def liftoff_state(self) -> FloatArray: ...
+    @property
+    def touchdown_state(self) -> FloatArray: ...
+    @property
+    def failure(self) -> str | None: ...
+    def at(self, t: float) -> FloatArray:
+        """(7,) reference row at t (s since touchdown), linearly interpolated."""
+    def __len__(self) -> int: ...
+
+def stance(
+    params: SlipParams,
+    touchdown_state: ArrayLike,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    t_max: float = 5.0,
+) -> StanceResult: ...
+def stance_batch(
+    params: SlipParams | Sequence[SlipParams],
+    touchdown_states: ArrayLike,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    t_max: float = 5.0,
+    threads: int | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """(liftoff_states (B, 4), durations (B,)); NaN rows where stance failed."""
+
+@overload
+def energy(params: SlipParams, states: Sequence[float]) -> float: ...
+@overload
+def energy(params: SlipParams, states: ArrayLike) -> float | FloatArray: ...
+def hop_reference(
+    params: SlipParams,
+    touchdown_state: ArrayLike,
+    dt: float,
+    touchdown_angle: float | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    t_max: float = 5.0,
+) -> HopReference: ...
+def return_map(
+    params: SlipParams,
+    speed: float,
+    apex_height: float,
+    touchdown_angle: float,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+) -> tuple[float, float]:
+    """(next apex speed m/s, next apex height m); NaN on failure."""
+
+def return_map_batch(
+    params: SlipParams | Sequence[SlipParams],
+    speeds: ArrayLike,
+    apex_heights: ArrayLike,
+    touchdown_angles: ArrayLike,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    threads: int | None = None,
+) -> tuple[FloatArray, FloatArray]: ...
+def fixed_points(
+    params: SlipParams,
+    speed: float,
+    apex_height: float,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+) -> FloatArray:
+    """Touchdown angles (rad, ascending) of period-one gaits through the apex."""
+
+# -------------------------------------------------------------- melp.policy
+
+class SparseLinearPolicy:
+    def __init__(
+        self,
+        weights: ArrayLike,
+        mask: ArrayLike | None = None,
+        observation_names: Sequence[str] | None = None,
+        action_names: Sequence[str] | None = None,
+    ) -> None: ...
+    @property
+    def shape(self) -> tuple[int, int]: ...
+    @property
+    def n_observations(self) -> int: ...
+    @property
+    def n_actions(self) -> int: ...
+    @property
+    def weights(self) -> FloatArray: ...
+    @property
+    def mask(self) -> NDArray[np.bool_]: ...
+    @property
+    def observation_names(self) -> list[str]: ...
+    @property
+    def action_names(self) -> list[str]: ...
+    @property
+    def observation_mean(self) -> FloatArray: ...
+    @property
+    def observation_std(self) -> FloatArray: ...
+    def act(self, observation: ArrayLike) -> FloatArray: ...
+    def parameters(self) -> FloatArray: ...
+    def add_to_parameters(self, delta: ArrayLike) -> None: ...
+    def set_weights(self, weights: ArrayLike) -> None: ...
+    def set_normalization(self, mean: ArrayLike, std: ArrayLike) -> None: ...
+    def save(self, path: str | PathLike[str]) -> None: ...
+    @staticmethod
+    def load(path: str | PathLike[str]) -> SparseLinearPolicy: ...
+    def to_json(self) -> str: ...
+    @staticmethod
+    def from_json(text: str) -> SparseLinearPolicy: ...
+
+def act_batch(
+    weights: ArrayLike,
+    observations: ArrayLike,
+    mean: ArrayLike | None = None,
+    std: ArrayLike | None = None,
+    threads: int | None = None,
+) -> FloatArray:
+    """(B, n_actions) actions of B policies (B, n_actions, n_obs) on (B, n_obs)."""
+
+# ----------------------------------------------------------------- melp.ars
+
+class RunningStats:
+    def __init__(self, dim: int) -> None: ...
+    def push(self, observations: ArrayLike) -> None: ...
+    def merge(self, other: RunningStats) -> None: ...
+    @property
+    def count(self) -> int: ...
+    @property
+    def mean(self) -> FloatArray: ...
+    @property
+    def variance(self) -> FloatArray: ...
+
+class ARS:
+    def __init__(
+        self,
+        policy: SparseLinearPolicy,
+        n_directions: int = 8,
+        top_directions: int | None = None,
+        step_size: float = 0.02,
+        noise: float = 0.03,
+        version: str = "v2",
+        seed: int = 0,
+        unnormalized: Sequence[str | int] = (),
+    ) -> None: ...
+    def ask(self) -> FloatArray:
+        """(2N, n_actions, n_observations): W + noise δ_k, then W − noise δ_k."""
+    @property
+    def normalization(self) -> tuple[FloatArray, FloatArray]: ...
+    def tell(
+        self, returns: ArrayLike, observations: RunningStats | ArrayLike | None = None
+    ) -> dict[str, Any]: ...
+    @property
+    def policy(self) -> SparseLinearPolicy: ...
+    @property
+    def iteration(self) -> int: ...
+    @property
+    def stats(self) -> RunningStats: ...
+    @property
+    def config(self) -> dict[str, Any]: ...
+    def save(self, path: str | PathLike[str]) -> None: ...
+    @staticmethod
+    def load(path: str | PathLike[str]) -> ARS: ...
+    def to_json(self) -> str: ...
+    @staticmethod
+    def from_json(text: str) -> ARS: ...
