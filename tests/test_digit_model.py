@@ -14,6 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+
 from melp.digit import (
     BASE_SITE,
     FLOOR_GEOM,

@@ -11,11 +11,26 @@ Modules:
   return map and its fixed points, batches).
 * :mod:`melp.policy` — the sparse linear policy and its file format.
 * :mod:`melp.ars` — Augmented Random Search, driven by ask/tell.
-* :mod:`melp.digit` — the project's Digit v3 MuJoCo model.
+* :mod:`melp.digit` — the project's Digit v3 MuJoCo model, its kinematics and
+  the phase controller.
+* :mod:`melp.envs` — ``melp/DigitHop-v0`` (registered here).
+* :mod:`melp.rollout` — batched closed-loop rollouts on ``mujoco.batch``.
 * :mod:`melp.bench` — benchmarks (``python -m melp.bench slip``).
 """
 
-from melp import ars, policy, slip
-from melp._core import __version__
+import os
+
+# Headless rendering: without a display, MuJoCo renders through OSMesa unless
+# the user chose a backend (this must precede the first import of mujoco).
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "osmesa"
+    os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+import gymnasium  # noqa: E402
+
+from melp import ars, policy, slip  # noqa: E402
+from melp._core import __version__  # noqa: E402
+
+gymnasium.register(id="melp/DigitHop-v0", entry_point="melp.envs.digit_hop:DigitHopEnv")
 
 __all__ = ["__version__", "ars", "policy", "slip"]

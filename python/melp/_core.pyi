@@ -233,3 +233,48 @@ class ARS:
     def to_json(self) -> str: ...
     @staticmethod
     def from_json(text: str) -> ARS: ...
+
+# ------------------------------------------------------ melp.digit.kinematics
+
+class LegKinematics:
+    """Digit's left leg as a serial chain in the base frame; ``side="right"`` mirrors it."""
+
+    def __init__(
+        self,
+        positions: ArrayLike,
+        quaternions: ArrayLike,
+        axes: ArrayLike,
+        sole: ArrayLike,
+        tarsus: ArrayLike,
+        ranges: ArrayLike,
+    ) -> None:
+        """(8, 3) body positions, (8, 4) quaternions (w, x, y, z), (8, 3) hinge axes,
+        (3,) sole site, tarsus(knee) polynomial coefficients, (4, 2) joint ranges."""
+    def foot_position(self, q: ArrayLike, side: str = "left") -> FloatArray:
+        """(3,) sole position (m, base frame) at q = [hip_roll, hip_yaw, hip_pitch, knee]."""
+    def inverse(
+        self, target: ArrayLike, hip_yaw: float, guess: ArrayLike, side: str = "left"
+    ) -> tuple[FloatArray, float, bool]:
+        """(q (4,), residual (m), converged) putting the sole at target (m, base frame)."""
+    def tarsus_angle(self, knee: float) -> tuple[float, float]:
+        """(tarsus, d tarsus / d knee) of the left leg (rad)."""
+    @property
+    def ranges(self) -> FloatArray:
+        """(4, 2) [lo, hi] of hip roll, hip yaw, hip pitch, knee (rad), left leg."""
+
+class AnkleTransmission:
+    """Toe (pitch, roll) to toe-A/B motor joint targets, a 2-D polynomial (left ankle)."""
+
+    def __init__(
+        self, coefficients: ArrayLike, pitch_range: ArrayLike, roll_range: ArrayLike
+    ) -> None: ...
+    def motor_targets(self, pitch: float, roll: float, side: str = "left") -> tuple[float, float]:
+        """(toe_A, toe_B) motor joint targets (rad) for toe pitch and roll (rad)."""
+    @property
+    def degree(self) -> int: ...
+    @property
+    def coefficients(self) -> FloatArray: ...
+    @property
+    def pitch_range(self) -> tuple[float, float]: ...
+    @property
+    def roll_range(self) -> tuple[float, float]: ...

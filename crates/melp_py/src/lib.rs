@@ -5,7 +5,9 @@
 //! unwinds into Python.
 
 mod ars;
+mod controller;
 mod convert;
+mod kinematics;
 mod policy;
 mod slip;
 
@@ -16,6 +18,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     slip::register(m)?;
     policy::register(m)?;
     ars::register(m)?;
+    kinematics::register(m)?;
+    controller::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

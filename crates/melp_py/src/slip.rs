@@ -52,6 +52,13 @@ impl SlipParams {
     }
 }
 
+/// One parameter set.
+fn one_params(obj: &Bound<'_, PyAny>) -> PyResult<core::SlipParams> {
+    obj.extract::<SlipParams>()
+        .map(|p| p.0)
+        .map_err(|_| PyValueError::new_err("params must be a SlipParams"))
+}
+
 /// One parameter set, or a sequence of them (one per batch row).
 fn params_list(obj: &Bound<'_, PyAny>) -> PyResult<Vec<core::SlipParams>> {
     if let Ok(p) = obj.extract::<SlipParams>() {
@@ -122,10 +129,10 @@ impl StanceResult {
 
     fn __repr__(&self) -> String {
         format!(
-            "StanceResult(duration={}, steps={}, failure={:?})",
+            "StanceResult(duration={}, steps={}, failure={})",
             self.duration(),
             self.trajectory.t.len(),
-            self.failure()
+            self.failure().map_or("None".into(), |f| format!("'{f}'"))
         )
     }
 }
@@ -134,15 +141,16 @@ impl StanceResult {
 #[pyo3(signature = (params, touchdown_state, rtol = 1e-10, atol = 1e-12, t_max = 5.0))]
 fn stance(
     py: Python<'_>,
-    params: SlipParams,
+    params: &Bound<'_, PyAny>,
     touchdown_state: &Bound<'_, PyAny>,
     rtol: f64,
     atol: f64,
     t_max: f64,
 ) -> PyResult<StanceResult> {
+    let params = one_params(params)?;
     let td = state4("touchdown_state", touchdown_state)?;
     let opts = options(rtol, atol, t_max);
-    let trajectory = run(py, None, || core::stance(&params.0, &td, &opts))?;
+    let trajectory = run(py, None, || core::stance(&params, &td, &opts))?;
     Ok(StanceResult { trajectory })
 }
 
@@ -180,16 +188,17 @@ fn stance_batch<'py>(
 #[pyfunction]
 fn energy<'py>(
     py: Python<'py>,
-    params: SlipParams,
+    params: &Bound<'_, PyAny>,
     states: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let params = one_params(params)?;
     let single = crate::convert::floats("states", states)?.shape.len() == 1;
     let rows = if single {
         vec![state4("states", states)?]
     } else {
         rows4("states", states)?
     };
-    let energies = core::energies(&params.0, &rows).map_err(value_error)?;
+    let energies = core::energies(&params, &rows).map_err(value_error)?;
     if single {
         Ok(energies[0].into_pyobject(py)?.into_any())
     } else {
@@ -293,12 +302,12 @@ impl HopReference {
     }
     fn __repr__(&self) -> String {
         format!(
-            "HopReference(samples={}, liftoff_time={}, apex_time={}, touchdown_time={}, failure={:?})",
+            "HopReference(samples={}, liftoff_time={}, apex_time={}, touchdown_time={}, failure={})",
             self.0.samples.len(),
             self.0.liftoff_time,
             self.0.apex_time,
             self.0.touchdown_time,
-            self.failure()
+            self.failure().map_or("None".into(), |f| format!("'{f}'"))
         )
     }
 }
@@ -308,7 +317,7 @@ impl HopReference {
 #[allow(clippy::too_many_arguments)]
 fn hop_reference(
     py: Python<'_>,
-    params: SlipParams,
+    params: &Bound<'_, PyAny>,
     touchdown_state: &Bound<'_, PyAny>,
     dt: f64,
     touchdown_angle: Option<f64>,
@@ -316,11 +325,12 @@ fn hop_reference(
     atol: f64,
     t_max: f64,
 ) -> PyResult<HopReference> {
+    let params = one_params(params)?;
     let td = state4("touchdown_state", touchdown_state)?;
     let end = touchdown_angle.map_or(FlightEnd::TouchdownHeight, FlightEnd::TouchdownAngle);
     let opts = options(rtol, atol, t_max);
     run(py, None, || {
-        core::hop_reference(&params.0, &td, dt, end, &opts)
+        core::hop_reference(&params, &td, dt, end, &opts)
     })
     .map(HopReference)
 }
@@ -329,20 +339,21 @@ fn hop_reference(
 #[pyo3(signature = (params, speed, apex_height, touchdown_angle, rtol = 1e-10, atol = 1e-12))]
 fn return_map(
     py: Python<'_>,
-    params: SlipParams,
+    params: &Bound<'_, PyAny>,
     speed: f64,
     apex_height: f64,
     touchdown_angle: f64,
     rtol: f64,
     atol: f64,
 ) -> PyResult<(f64, f64)> {
+    let params = one_params(params)?;
     let apex = Apex {
         speed,
         height: apex_height,
     };
     let opts = StanceOptions::with_tolerances(rtol, atol);
     let next = run(py, None, || {
-        core::return_map(&params.0, &apex, touchdown_angle, &opts)
+        core::return_map(&params, &apex, touchdown_angle, &opts)
     })?;
     Ok(next.map_or((f64::NAN, f64::NAN), |a| (a.speed, a.height)))
 }
@@ -392,15 +403,16 @@ fn return_map_batch<'py>(
 #[pyo3(signature = (params, speed, apex_height, rtol = 1e-10, atol = 1e-12))]
 fn fixed_points<'py>(
     py: Python<'py>,
-    params: SlipParams,
+    params: &Bound<'_, PyAny>,
     speed: f64,
     apex_height: f64,
     rtol: f64,
     atol: f64,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let params = one_params(params)?;
     let opts = StanceOptions::with_tolerances(rtol, atol);
     let angles = run(py, None, || {
-        core::fixed_points(&params.0, speed, apex_height, &opts)
+        core::fixed_points(&params, speed, apex_height, &opts)
     })?;
     Ok(to_numpy(py, &[angles.len()], angles))
 }

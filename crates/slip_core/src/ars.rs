@@ -155,21 +155,28 @@ fn mix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// A standard normal draw that is a pure function of its key.
-pub fn gaussian(seed: u64, iteration: u64, direction: u64, index: u64) -> f64 {
+/// Two independent 64-bit words that are a pure function of the key.
+fn hashed(seed: u64, iteration: u64, direction: u64, index: u64) -> (u64, u64) {
     const GOLDEN: u64 = 0x9e37_79b9_7f4a_7c15;
     let key = mix(mix(mix(seed.wrapping_add(GOLDEN)) ^ iteration.wrapping_mul(GOLDEN)) ^ direction);
-    let bits = |lane: u64| {
-        mix(key
-            ^ mix(index
-                .wrapping_mul(2)
-                .wrapping_add(lane)
-                .wrapping_add(GOLDEN)))
-    };
-    // Uniforms in (0, 1): never 0, so the logarithm is finite.
-    let uniform = |b: u64| ((b >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64);
-    let (u1, u2) = (uniform(bits(0)), uniform(bits(1)));
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    let lane = |l: u64| mix(key ^ mix(index.wrapping_mul(2).wrapping_add(l).wrapping_add(GOLDEN)));
+    (lane(0), lane(1))
+}
+
+/// A uniform draw in (0, 1) (never 0 or 1) from 53 random bits.
+fn unit(bits: u64) -> f64 {
+    ((bits >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64)
+}
+
+/// A uniform draw in (0, 1) that is a pure function of its key.
+pub fn uniform(seed: u64, iteration: u64, direction: u64, index: u64) -> f64 {
+    unit(hashed(seed, iteration, direction, index).0)
+}
+
+/// A standard normal draw (Box–Muller) that is a pure function of its key.
+pub fn gaussian(seed: u64, iteration: u64, direction: u64, index: u64) -> f64 {
+    let (a, b) = hashed(seed, iteration, direction, index);
+    (-2.0 * unit(a).ln()).sqrt() * (std::f64::consts::TAU * unit(b)).cos()
 }
 
 /// The observation shift and scale a policy is evaluated with.

@@ -12,8 +12,10 @@
 //! Nothing here knows of Python; `melp_py` binds it.
 
 pub mod ars;
+pub mod controller;
 pub mod error;
 pub mod io;
+pub mod kinematics;
 pub mod ode;
 pub mod policy;
 pub mod slip;

@@ -200,6 +200,17 @@ impl SparseLinearPolicy {
             });
         }
         finite("weights", weights.as_slice())?;
+        let frozen_changed = weights
+            .iter()
+            .zip(self.weights.iter())
+            .zip(self.mask.iter())
+            .any(|((new, old), trainable)| !trainable && new != old);
+        if frozen_changed {
+            return Err(MelpError::Invalid {
+                name: "weights",
+                message: "entries outside the mask must keep their values".into(),
+            });
+        }
         self.weights = weights;
         Ok(())
     }

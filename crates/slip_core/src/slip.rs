@@ -298,14 +298,22 @@ fn integrate_stance(
         if solver.step().is_err() {
             return Err((Failure::IntegrationFailed, solver.t));
         }
-        let lifted = solver.y[0] >= l0 && solver.y_old[0] <= l0;
-        let needs_dense = lifted || recording.grid.is_some();
+        // Liftoff inside the step: r crosses l0 upwards between its ends, or
+        // (a grazing liftoff) r peaks above l0 inside it.
+        let crossed = solver.y[0] >= l0 && solver.y_old[0] <= l0;
+        let peaked = !crossed && solver.y_old[2] > 0.0 && solver.y[2] <= 0.0;
+        let needs_dense = crossed || peaked || recording.grid.is_some();
         let dense = needs_dense.then(|| solver.dense());
-        let liftoff = if lifted {
-            Some(locate_liftoff(&solver, dense.as_ref().unwrap(), l0))
-        } else {
-            None
+        let bracket_end = match &dense {
+            Some(_) if crossed => Some(solver.t),
+            Some(d) if peaked => {
+                let t_peak = radial_peak(d, solver.t_old, solver.t);
+                (d.eval(t_peak)[0] >= l0).then_some(t_peak)
+            }
+            _ => None,
         };
+        let liftoff =
+            bracket_end.map(|hi| locate_liftoff(&solver, dense.as_ref().unwrap(), l0, hi));
         let t_end = liftoff.map_or(solver.t, |(t, _)| t);
         if let Some((dt, samples)) = recording.grid.as_mut() {
             let dense = dense.as_ref().unwrap();
@@ -317,6 +325,9 @@ fn integrate_stance(
             }
         }
         if let Some((t, y)) = liftoff {
+            if y[0] * y[1].cos() <= 0.0 {
+                return Err((Failure::ComBelowGround, t));
+            }
             if let Some(steps) = recording.steps.as_mut() {
                 steps.push((t, y));
             }
@@ -341,14 +352,33 @@ fn integrate_stance(
     }
 }
 
-/// The liftoff time and polar state inside the last accepted step, where
-/// `r - l0` goes from `<= 0` to `>= 0`.
-fn locate_liftoff<F>(solver: &Dop853<F, 4>, dense: &DenseStep<4>, l0: f64) -> (f64, Vector4<f64>)
+/// The time in `[lo, hi]` where the interpolated radial velocity, positive
+/// at `lo` and not at `hi`, vanishes (bisection).
+fn radial_peak(dense: &DenseStep<4>, mut lo: f64, mut hi: f64) -> f64 {
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if dense.eval(mid)[2] > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The liftoff time and polar state in `[t_old, hi]` of the last accepted
+/// step, where `r - l0` goes from `<= 0` to `>= 0`.
+fn locate_liftoff<F>(
+    solver: &Dop853<F, 4>,
+    dense: &DenseStep<4>,
+    l0: f64,
+    hi: f64,
+) -> (f64, Vector4<f64>)
 where
     F: Fn(&Vector4<f64>) -> Vector4<f64>,
 {
     // Safeguarded Newton on the interpolant, bracketed by [lo, hi].
-    let (mut lo, mut hi) = (solver.t_old, solver.t);
+    let (mut lo, mut hi) = (solver.t_old, hi);
     let mut t = hi;
     for _ in 0..100 {
         let y = dense.eval(t);
@@ -375,7 +405,8 @@ where
     let mut y = solver.step_from_old(t - solver.t_old);
     for _ in 0..4 {
         let correction = (y[0] - l0) / y[2];
-        if !correction.is_finite() || correction.abs() <= 1e-16 {
+        // A grazing liftoff (r' ~ 0) is already as close as Newton can get.
+        if !correction.is_finite() || correction.abs() <= 1e-16 || correction.abs() > 1e-6 {
             break;
         }
         t -= correction;
@@ -631,7 +662,7 @@ pub fn return_map(
 }
 
 fn validate_return_map_inputs(apex: &Apex, touchdown_angle: f64) -> Result<()> {
-    finite("apex", &[apex.speed, apex.height])?;
+    finite("speed", &[apex.speed])?;
     positive("apex_height", apex.height)?;
     validate_angle("touchdown_angle", touchdown_angle)
 }

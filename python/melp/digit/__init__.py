@@ -66,3 +66,19 @@ __all__ = [
     "lowest_foot_point",
     "standing_state",
 ]
+
+from .kinematics import (  # noqa: E402
+    ankle_transmission,
+    fit_ankle_transmission,
+    fit_tarsus_coupling,
+    leg_description,
+    leg_kinematics,
+)
+
+__all__ += [
+    "ankle_transmission",
+    "fit_ankle_transmission",
+    "fit_tarsus_coupling",
+    "leg_description",
+    "leg_kinematics",
+]

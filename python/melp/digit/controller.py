@@ -1,0 +1,108 @@
+"""The MELP phase controller (Rust) wired to a Digit model.
+
+    from melp.digit import load_model
+    from melp.digit.controller import make_controller
+
+    model = load_model()
+    controller = make_controller(model, nsim=64)       # melp._core.BatchController
+
+:func:`robot_layout` finds, by name, where the controller reads each joint in
+``qpos``/``qvel`` and writes each motor in ``ctrl``; the leg kinematics and the
+ankle transmission are fitted to the model (:mod:`melp.digit.kinematics`).
+Controller constants (:data:`DEFAULT_CONFIG`, documented in
+``slip_core::controller::ControllerConfig``) can be overridden by name.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from typing import Any
+
+import mujoco
+
+from melp._core import BatchController, default_controller_config
+
+from . import figures as fig
+from .kinematics import ankle_transmission, leg_kinematics
+from .model import SIDES
+
+DEFAULT_CONFIG: dict[str, Any] = json.loads(default_controller_config())
+"""The controller's constants (SI units, rad), by name."""
+
+LEG_JOINT_ORDER = (
+    "hip-roll", "hip-yaw", "hip-pitch", "knee", "shin", "tarsus",
+    "toe-pitch", "toe-roll", "toe-A", "toe-B",
+)  # fmt: skip
+"""The leg joints the controller reads, in its order."""
+LEG_MOTOR_ORDER = ("hip-roll", "hip-yaw", "hip-pitch", "knee", "toe-A", "toe-B")
+"""The leg motors the controller drives, in its order."""
+ARM_JOINTS = ("shoulder-roll", "shoulder-pitch", "shoulder-yaw", "elbow")
+
+
+def _joint(model: mujoco.MjModel, name: str) -> int:
+    try:
+        return model.joint(name).id
+    except KeyError:
+        raise ValueError(f"the model has no joint {name!r}") from None
+
+
+def _actuator(model: mujoco.MjModel, name: str) -> int:
+    try:
+        return model.actuator(name).id
+    except KeyError:
+        raise ValueError(f"the model has no actuator {name!r}") from None
+
+
+def robot_layout(model: mujoco.MjModel) -> dict[str, Any]:
+    """Where the controller finds each leg and arm of ``model`` (a Digit)."""
+
+    def qpos(names):
+        return [int(model.jnt_qposadr[_joint(model, n)]) for n in names]
+
+    def dof(names):
+        return [int(model.jnt_dofadr[_joint(model, n)]) for n in names]
+
+    legs = []
+    for side in SIDES:
+        joints = [f"{side}-{j}" for j in LEG_JOINT_ORDER]
+        motors = [_actuator(model, f"{side}-{m}") for m in LEG_MOTOR_ORDER]
+        legs.append({"qpos": qpos(joints), "dof": dof(joints), "motors": motors})
+    arms = [f"{side}-{j}" for side in SIDES for j in ARM_JOINTS]
+    return {
+        "nq": model.nq,
+        "nv": model.nv,
+        "nu": model.nu,
+        "legs": legs,
+        "arm_qpos": qpos(arms),
+        "arm_dof": dof(arms),
+        "arm_motors": [_actuator(model, a) for a in arms],
+        "arm_targets": [fig.NOMINAL_STANDING[a] for a in arms],
+        "gear": [float(g) for g in model.actuator_gear[:, 0]],
+        "ctrl_limit": [float(c) for c in model.actuator_ctrlrange[:, 1]],
+        "mass": float(mujoco.mj_getTotalmass(model)),
+        "gravity": float(-model.opt.gravity[2]),
+    }
+
+
+def controller_config(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """:data:`DEFAULT_CONFIG` with ``overrides``; an unknown name is a ValueError."""
+    config = dict(DEFAULT_CONFIG)
+    for name, value in (overrides or {}).items():
+        if name not in config:
+            raise ValueError(f"unknown controller option {name!r}; known: {sorted(config)}")
+        config[name] = value
+    return config
+
+
+def make_controller(
+    model: mujoco.MjModel, nsim: int, config: Mapping[str, Any] | None = None
+) -> BatchController:
+    """The phase controller of ``nsim`` simulations of ``model``."""
+    return BatchController(
+        json.dumps(robot_layout(model)),
+        leg_kinematics(model),
+        ankle_transmission(model),
+        nsim,
+        json.dumps(controller_config(config)),
+    )

@@ -1,0 +1,88 @@
+"""Terrains for the hopping world, edited into a Digit ``MjSpec`` before compiling.
+
+    spec = build_spec()                       # melp.digit.build_spec
+    apply_terrain(spec, "slope", slope_deg=5)
+    model = spec.compile()
+
+All terrains keep the ground at z = 0 under the start position (the origin),
+so the standing state of :func:`melp.digit.standing_state` stands on them.
+The robot hops along +x.
+
+| terrain | what                                                                |
+|---------|---------------------------------------------------------------------|
+| flat    | the plane z = 0                                                     |
+| slope   | the plane z = x tan(slope_deg); positive = uphill along +x          |
+| steps   | flat, then 10 up-steps of ``step_height`` (m), 0.4 m deep, from 0.5 m |
+| rough   | random bumps up to ``step_height`` (m) (height field), flat within 0.5 m |
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from .model import FLOOR_GEOM
+
+TERRAINS = ("flat", "slope", "steps", "rough")
+
+STEP_DEPTH = 0.4  # m
+STEP_COUNT = 10
+STEP_START = 0.5  # m ahead of the origin
+ROUGH_EXTENT = 10.0  # m, half-size of the rough patch
+ROUGH_CELLS = 200  # per side
+ROUGH_FLAT_RADIUS = 0.5  # m
+
+
+def _floor(spec: mujoco.MjSpec) -> mujoco.MjsGeom:
+    for geom in spec.geoms:
+        if geom.name == FLOOR_GEOM:
+            return geom
+    raise ValueError(f"the model has no floor geom {FLOOR_GEOM!r}")
+
+
+def apply_terrain(
+    spec: mujoco.MjSpec,
+    terrain: str = "flat",
+    slope_deg: float = 0.0,
+    step_height: float = 0.05,
+    seed: int = 0,
+) -> mujoco.MjSpec:
+    """Edits the floor of ``spec`` (in place) into ``terrain``; returns ``spec``."""
+    if terrain not in TERRAINS:
+        raise ValueError(f"terrain must be one of {TERRAINS}, got {terrain!r}")
+    if not math.isfinite(slope_deg) or abs(slope_deg) >= 45.0:
+        raise ValueError(f"slope_deg must be finite with |slope_deg| < 45, got {slope_deg}")
+    if not math.isfinite(step_height) or not 0.0 < step_height <= 0.5:
+        raise ValueError(f"step_height must be in (0, 0.5] m, got {step_height}")
+    floor = _floor(spec)
+    if terrain == "slope":
+        # Rotate the plane's normal about y so that the height rises along +x.
+        half = math.radians(-slope_deg) / 2.0
+        floor.quat = (math.cos(half), 0.0, math.sin(half), 0.0)
+    elif terrain == "steps":
+        for i in range(STEP_COUNT):
+            height = (i + 1) * step_height
+            x = STEP_START + (i + 0.5) * STEP_DEPTH
+            spec.worldbody.add_geom(
+                name=f"step-{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=(STEP_DEPTH / 2, 2.0, height / 2), pos=(x, 0.0, height / 2),
+                contype=floor.contype, conaffinity=floor.conaffinity, condim=floor.condim,
+                friction=floor.friction, priority=floor.priority, solref=floor.solref,
+                rgba=(0.35, 0.35, 0.4, 1.0),
+            )  # fmt: skip
+    elif terrain == "rough":
+        rng = np.random.default_rng(seed)
+        n = ROUGH_CELLS
+        heights = rng.uniform(0.0, 1.0, (n, n))
+        axis = np.linspace(-ROUGH_EXTENT, ROUGH_EXTENT, n)
+        near = np.hypot(*np.meshgrid(axis, axis)) < ROUGH_FLAT_RADIUS
+        heights[near] = 0.0
+        spec.add_hfield(
+            name="rough", size=(ROUGH_EXTENT, ROUGH_EXTENT, step_height, 0.1),
+            nrow=n, ncol=n, userdata=heights.ravel().tolist(),
+        )  # fmt: skip
+        floor.type = mujoco.mjtGeom.mjGEOM_HFIELD
+        floor.hfieldname = "rough"
+    return spec
