@@ -278,3 +278,61 @@ class AnkleTransmission:
     def pitch_range(self) -> tuple[float, float]: ...
     @property
     def roll_range(self) -> tuple[float, float]: ...
+
+# ------------------------------------------------------- melp.digit.controller
+
+OBSERVATION_NAMES: list[str]
+ACTION_NAMES: list[str]
+OBSERVATION_PARITY: list[float]
+"""Sign of each observation under the left–right mirror (−1: lateral)."""
+ACTION_PARITY: list[float]
+"""Sign of each action under the left–right mirror (−1: lateral)."""
+
+def default_controller_config() -> str:
+    """The default phase-controller constants, as JSON."""
+
+class BatchController:
+    """The MELP phase controller of ``nsim`` Digit simulations (see melp.digit.controller).
+
+    Reports are dicts of (nsim, ...) arrays: observation (nsim, 14), reward,
+    terminated, diverged, flight (bool), touchdowns, base_velocity (nsim, 3),
+    reference (nsim, 7), time, command (nsim, 3).
+    """
+
+    def __init__(
+        self,
+        layout_json: str,
+        legs: LegKinematics,
+        ankle: AnkleTransmission,
+        nsim: int,
+        config_json: str = "{}",
+    ) -> None: ...
+    @property
+    def nsim(self) -> int: ...
+    @property
+    def config_json(self) -> str: ...
+    def reset(
+        self,
+        sims: Sequence[int],
+        qpos: ArrayLike,
+        qvel: ArrayLike,
+        schedules_json: str,
+        options_json: str,
+    ) -> dict[str, NDArray[Any]]: ...
+    def set_command(
+        self, sim: int, heading_velocity: float, lateral_velocity: float, heading_yaw: float
+    ) -> None: ...
+    def observe(self, qpos: ArrayLike, qvel: ArrayLike) -> dict[str, NDArray[Any]]: ...
+    def act(self, actions: ArrayLike) -> FloatArray:
+        """(nsim, nu) motor controls for (nsim, 14) actions."""
+    def act_policy(
+        self, weights: ArrayLike, mean: ArrayLike | None = None, std: ArrayLike | None = None
+    ) -> FloatArray: ...
+    def step_policy(
+        self,
+        qpos: ArrayLike,
+        qvel: ArrayLike,
+        weights: ArrayLike,
+        mean: ArrayLike | None = None,
+        std: ArrayLike | None = None,
+    ) -> tuple[dict[str, NDArray[Any]], FloatArray]: ...

@@ -149,6 +149,13 @@ class HopWorld:
             "seed": int(seed) % 2**64,
         }
 
+    @staticmethod
+    def episode_seed(rng: np.random.Generator) -> int:
+        """The seed of an episode's noise and perturbations, drawn from ``rng``
+        (the environment's ``np_random``; a rollout seeded ``s`` uses
+        ``gymnasium.utils.seeding.np_random(s)[0]``, as ``env.reset(seed=s)`` does)."""
+        return int(rng.integers(2**63))
+
     def episode_options(self, seed: int) -> dict:
         """The per-episode perturbations (JSON-ready) with their seed."""
         o = self.options

@@ -18,7 +18,8 @@ Rules that matter:
 * ``weights[b]`` is the 14 × 14 matrix of simulation ``b``'s policy, applied
   to ``(observation - mean) / std`` (ARS V2's normalizer; identity by default).
 * ``commands`` (B, 3) are (heading velocity m/s, lateral velocity m/s,
-  heading yaw rad) per simulation; ``seeds`` key each episode's noise.
+  heading yaw rad) per simulation; ``seeds[b]`` seeds simulation ``b`` as
+  ``env.reset(seed=seeds[b])`` seeds the environment (default ``0..B-1``).
 * A simulation that goes unstable ends its episode with ``diverged`` set;
   the others run on.
 * ``log=True`` returns per-step arrays (T, B, ...) of observations, actions
@@ -33,6 +34,7 @@ from collections.abc import Sequence
 import mujoco
 import mujoco.batch
 import numpy as np
+from gymnasium.utils import seeding
 
 from melp.hopping import UNSTABLE, HopOptions, HopWorld
 
@@ -90,6 +92,7 @@ class BatchRollout:
         seeds = list(range(n)) if seeds is None else [int(s) for s in seeds]
         if len(seeds) != n:
             raise ValueError(f"seeds must have {n} entries, got {len(seeds)}")
+        seeds = [world.episode_seed(seeding.np_random(s)[0]) for s in seeds]
         steps = world.max_steps if max_steps is None else int(max_steps)
         if steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {max_steps}")

@@ -519,7 +519,7 @@ impl Base {
     }
 
     /// A base-frame vector in the world frame.
-    fn to_world(&self, v: &[f64; 3]) -> [f64; 3] {
+    fn to_world(self, v: &[f64; 3]) -> [f64; 3] {
         let r = &self.rotation;
         std::array::from_fn(|i| r[i][0] * v[0] + r[i][1] * v[1] + r[i][2] * v[2])
     }
@@ -1103,14 +1103,13 @@ fn control_sim(
     let sv: [f64; 3] = std::array::from_fn(|j| config.torque_scale_v[j] * f[3 + j]);
     let sf: [f64; 3] = std::array::from_fn(|j| config.foot_scale[j] * f[6 + j]);
     let lateral_sign = -1.0; // F of the left leg; the right leg is its mirror.
-    for leg in 0..2 {
+    for (leg, sign) in LEG_SIGN.into_iter().enumerate() {
         let a: [f64; N_ACT] = if leg == 0 {
             sim.action
         } else {
             std::array::from_fn(|j| ACTION_PARITY[j] * sim.action[j])
         };
         let (q, qd) = leg_joints(layout, sim, leg);
-        let sign = LEG_SIGN[leg];
         let motors = &layout.legs[leg].motors;
         let [kp_yaw, kd_yaw] = config.hip_yaw_gains;
         let hip_yaw = kp_yaw * (a[12] - q[HIP_YAW]) - kd_yaw * qd[HIP_YAW];

@@ -448,8 +448,7 @@ pub fn stance_end(
     params.validate()?;
     options.validate()?;
     validate_touchdown(params, touchdown_state)?;
-    let end = integrate_stance(params, touchdown_state, options, &mut Recording::default());
-    Ok(end.map_err(|(failure, _)| failure))
+    Ok(stance_outcome(params, touchdown_state, options))
 }
 
 /// Ballistic flight: the COM state `t` seconds after liftoff.
@@ -814,6 +813,15 @@ fn in_row(i: usize, error: MelpError) -> MelpError {
     }
 }
 
+/// The end of a stance from a validated touchdown state.
+fn stance_outcome(
+    params: &SlipParams,
+    touchdown: &CartesianState,
+    options: &StanceOptions,
+) -> Outcome<StanceEnd> {
+    integrate_stance(params, touchdown, options, &mut Recording::default()).map_err(|(f, _)| f)
+}
+
 /// [`stance_end`] over a batch, in parallel on the current rayon pool.
 /// Item `i` is independent of the others and of the thread count, so the
 /// result is bit-identical to [`stance_batch_serial`].
@@ -826,9 +834,7 @@ pub fn stance_batch(
     Ok(touchdown_states
         .par_iter()
         .enumerate()
-        .map(|(i, td)| {
-            integrate_stance(param(i), td, options, &mut Recording::default()).map_err(|(f, _)| f)
-        })
+        .map(|(i, td)| stance_outcome(param(i), td, options))
         .collect())
 }
 
@@ -842,9 +848,7 @@ pub fn stance_batch_serial(
     Ok(touchdown_states
         .iter()
         .enumerate()
-        .map(|(i, td)| {
-            integrate_stance(param(i), td, options, &mut Recording::default()).map_err(|(f, _)| f)
-        })
+        .map(|(i, td)| stance_outcome(param(i), td, options))
         .collect())
 }
 

@@ -1,12 +1,12 @@
-"""Command line of the benchmarks: ``python -m melp.bench {slip} [--json]``."""
+"""Command line of the benchmarks: ``python -m melp.bench {slip,rollout} [--json]``."""
 
 import argparse
 import json
 import sys
 
-from melp.bench import slip
+from melp.bench import rollout, slip
 
-BENCHMARKS = {"slip": slip}
+BENCHMARKS = {"slip": slip, "rollout": rollout}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -82,3 +82,7 @@ __all__ += [
     "leg_description",
     "leg_kinematics",
 ]
+
+from .symmetry import mirror_ctrl, mirror_state  # noqa: E402
+
+__all__ += ["mirror_ctrl", "mirror_state"]

@@ -19,8 +19,7 @@ objects of :mod:`melp._core`:
   :data:`ANKLE_DEGREE` fitted by :func:`fit_ankle_transmission`.
 
 All data come from MuJoCo's own solution of the closed chains
-(:func:`solve_chains`, the Gauss-Newton of :func:`melp.digit.standing.close_chains`
-on a chosen set of free joints).
+(:func:`melp.digit.standing.solve_chains`, on a chosen set of free joints).
 
 Right leg: Digit's right limbs are the left ones mirrored in the base's x-z
 plane, and right joint angles are the negatives of the mirrored left ones. So
@@ -44,7 +43,7 @@ import numpy as np
 
 from .. import _core
 from .model import BASE_BODY, FOOT_SITES
-from .standing import _anchor_points
+from .standing import ChainSolver, solve_chains
 
 LEG_CHAIN: tuple[str, ...] = (
     "hip-roll",
@@ -64,82 +63,13 @@ TARSUS_DEGREE = 7
 ANKLE_DEGREE = 6
 """Total degree of the ankle-transmission polynomial."""
 
-CHAIN_TOLERANCE = 1e-10  # m, solve_chains stops below this constraint gap
-_MAX_STEP = 0.25  # rad, largest joint change per Gauss-Newton step
+_MAX_STEP = 0.25  # rad per Gauss-Newton step: warm starts stay on their branch
 _KNEE_SAMPLES = 49
 _MOTOR_SAMPLES = 25  # per toe motor, over its range
 _FIT_MARGIN = np.deg2rad(3.0)  # ankle samples kept this far beyond the toe ranges
 
 
 # --- MuJoCo's solution of the closed chains ------------------------------------
-
-
-class _ChainSolver:
-    """Gauss-Newton on the gaps of ``constraints`` over the dofs of ``free``.
-
-    The approach of :func:`melp.digit.standing.close_chains` (analytic
-    ``mj_jac`` Jacobian, minimum-norm step) on a chosen subset of joints and
-    constraints, with each step limited to :data:`_MAX_STEP` so that a warm
-    start stays on its branch of the linkage.
-    """
-
-    def __init__(self, model: mujoco.MjModel, free: list[str], constraints: list[str]) -> None:
-        self.model = model
-        self.data = mujoco.MjData(model)
-        dofs = []
-        for name in free:
-            j = model.joint(name).id
-            width = 3 if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_BALL else 1
-            dofs.extend(range(model.jnt_dofadr[j], model.jnt_dofadr[j] + width))
-        self.dofs = np.array(dofs, dtype=int)
-        self.constraints = [model.equality(name).id for name in constraints]
-        self.jacp = np.zeros((3, model.nv))
-        self.jacp2 = np.zeros((3, model.nv))
-
-    def solve(self, qpos: np.ndarray, max_iter: int = 50) -> np.ndarray | None:
-        """The closed ``qpos`` near ``qpos`` (the other joints kept), or None."""
-        model, data = self.model, self.data
-        data.qpos[:] = qpos
-        step = np.zeros(model.nv)
-        for _ in range(max_iter):
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_comPos(model, data)  # mj_jac needs cdof and subtree_com
-            residual, jacobian = [], []
-            for k in self.constraints:
-                p1, p2 = _anchor_points(model, data, k)
-                mujoco.mj_jac(model, data, self.jacp, None, p1, model.eq_obj1id[k])
-                mujoco.mj_jac(model, data, self.jacp2, None, p2, model.eq_obj2id[k])
-                residual.append(p1 - p2)
-                jacobian.append((self.jacp - self.jacp2)[:, self.dofs])
-            r = np.concatenate(residual)
-            if np.max(np.abs(r)) < CHAIN_TOLERANCE:
-                return data.qpos.copy()
-            delta = -np.linalg.lstsq(np.vstack(jacobian), r, rcond=None)[0]
-            largest = np.max(np.abs(delta))
-            if largest > _MAX_STEP:
-                delta *= _MAX_STEP / largest
-            step[self.dofs] = delta
-            mujoco.mj_integratePos(model, data.qpos, step, 1.0)
-        return None
-
-
-def solve_chains(
-    model: mujoco.MjModel,
-    qpos: np.ndarray,
-    free: list[str],
-    constraints: list[str],
-    max_iter: int = 50,
-) -> np.ndarray:
-    """Solve the joints ``free`` so that the ``connect`` constraints named hold.
-
-    The other joints keep their ``qpos`` values. Gauss-Newton from ``qpos``
-    (gap below :data:`CHAIN_TOLERANCE` m). Returns a new qpos; raises
-    ``RuntimeError`` if it does not converge.
-    """
-    solved = _ChainSolver(model, free, constraints).solve(qpos, max_iter)
-    if solved is None:
-        raise RuntimeError(f"closed chains {constraints} did not converge")
-    return solved
 
 
 def _leg_chain(side: str) -> tuple[list[str], list[str]]:
@@ -174,7 +104,7 @@ def closed_leg_qpos(
         start[_qadr(model, f"{side}-{name}")] = angle
     for name in ("shin", "heel-spring", "toe-pitch", "toe-roll"):
         start[_qadr(model, f"{side}-{name}")] = 0.0
-    solver = _ChainSolver(model, *_leg_chain(side))
+    solver = ChainSolver(model, *_leg_chain(side), max_step=_MAX_STEP)
     knee = _qadr(model, f"{side}-knee")
     steps = max(1, int(np.ceil(abs(q[3] - start[knee]) / 0.2)))
     for angle in np.linspace(start[knee], q[3], steps + 1)[1:]:
@@ -218,7 +148,8 @@ def close_ankle(
         start[_qadr(model, f"{side}-{joint}")] = angle
     free = ("toe-A", "toe-B") if motors is None else ("toe-pitch", "toe-roll")
     free_joints = [f"{side}-{j}" for j in (*free, "toe-A-rod", "toe-B-rod")]
-    return solve_chains(model, start, free_joints, [f"{side}-toe-A-rod", f"{side}-toe-B-rod"])
+    rods = [f"{side}-toe-A-rod", f"{side}-toe-B-rod"]
+    return solve_chains(model, start, free_joints, rods, max_step=_MAX_STEP)
 
 
 def _qadr(model: mujoco.MjModel, joint: str) -> int:
@@ -300,7 +231,8 @@ def fit_tarsus_coupling(model: mujoco.MjModel, degree: int = TARSUS_DEGREE) -> T
 
 
 def _fit_tarsus(model: mujoco.MjModel, degree: int) -> TarsusFit:
-    solver = _ChainSolver(model, ["left-tarsus", "left-achilles-rod"], ["left-achilles-rod"])
+    solver = ChainSolver(model, ["left-tarsus", "left-achilles-rod"], ["left-achilles-rod"],
+                         max_step=_MAX_STEP)  # fmt: skip
     knee_adr, tarsus_adr = _qadr(model, "left-knee"), _qadr(model, "left-tarsus")
     lo, hi = _range(model, "left-knee")
     grid = np.linspace(lo, hi, _KNEE_SAMPLES)
@@ -387,10 +319,11 @@ def fit_ankle_transmission(model: mujoco.MjModel, degree: int = ANKLE_DEGREE) ->
 
 
 def _fit_ankle(model: mujoco.MjModel, degree: int) -> AnkleFit:
-    solver = _ChainSolver(
+    solver = ChainSolver(
         model,
         [f"left-{j}" for j in ("toe-pitch", "toe-roll", "toe-A-rod", "toe-B-rod")],
         ["left-toe-A-rod", "left-toe-B-rod"],
+        max_step=_MAX_STEP,
     )
     adr = {j: _qadr(model, f"left-{j}") for j in ("toe-A", "toe-B", "toe-pitch", "toe-roll")}
     motor_ranges = (_range(model, "left-toe-A"), _range(model, "left-toe-B"))

@@ -31,9 +31,11 @@ def connect_residuals(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
 
 def _connects(model: mujoco.MjModel) -> list[int]:
     return [
-        k for k in range(model.neq)
+        k
+        for k in range(model.neq)
         if model.eq_type[k] == mujoco.mjtEq.mjEQ_CONNECT
-        and model.eq_objtype[k] == mujoco.mjtObj.mjOBJ_BODY and model.eq_active0[k]
+        and model.eq_objtype[k] == mujoco.mjtObj.mjOBJ_BODY
+        and model.eq_active0[k]
     ]
 
 
@@ -42,54 +44,99 @@ def _anchor_points(
 ) -> tuple[np.ndarray, np.ndarray]:
     """World positions (m) of constraint k's anchor on body1 and on body2."""
     points = []
-    for body, local in ((model.eq_obj1id[k], model.eq_data[k, 0:3]),
-                        (model.eq_obj2id[k], model.eq_data[k, 3:6])):
+    for body, local in (
+        (model.eq_obj1id[k], model.eq_data[k, 0:3]),
+        (model.eq_obj2id[k], model.eq_data[k, 3:6]),
+    ):
         points.append(data.xpos[body] + data.xmat[body].reshape(3, 3) @ local)
     return points[0], points[1]
 
 
-def _passive_dofs(model: mujoco.MjModel) -> np.ndarray:
-    """Dofs of the joints the nominal pose leaves free (rods, heel springs, toe motors)."""
-    dofs = []
-    for j in range(model.njnt):
-        kind = model.jnt_type[j]
-        if kind == mujoco.mjtJoint.mjJNT_FREE or model.joint(j).name in fig.NOMINAL_STANDING:
-            continue
-        width = 3 if kind == mujoco.mjtJoint.mjJNT_BALL else 1
-        dofs.extend(range(model.jnt_dofadr[j], model.jnt_dofadr[j] + width))
-    return np.array(dofs, dtype=int)
+class ChainSolver:
+    """Gauss-Newton on the gaps of the ``connect`` constraints named, over the
+    dofs of the joints ``free`` (the other joints keep their values).
+
+    Analytic Jacobian (``mj_jac``) and the minimum-norm step (a rod's spin
+    about its own axis is left alone); each step is scaled down to change no
+    joint by more than ``max_step`` (rad), which keeps a warm start on its
+    branch of the linkage.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        free: list[str],
+        constraints: list[str],
+        max_step: float = np.inf,
+    ) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.max_step = max_step
+        dofs = []
+        for name in free:
+            j = model.joint(name).id
+            width = 3 if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_BALL else 1
+            dofs.extend(range(model.jnt_dofadr[j], model.jnt_dofadr[j] + width))
+        self.dofs = np.array(dofs, dtype=int)
+        self.constraints = [model.equality(name).id for name in constraints]
+        self.jacp = np.zeros((3, model.nv))
+        self.jacp2 = np.zeros((3, model.nv))
+
+    def solve(self, qpos: np.ndarray, max_iter: int = 50) -> np.ndarray | None:
+        """The closed ``qpos`` near ``qpos`` (gap < CHAIN_TOLERANCE), or None."""
+        model, data = self.model, self.data
+        data.qpos[:] = qpos
+        step = np.zeros(model.nv)
+        for _ in range(max_iter):
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)  # mj_jac needs cdof and subtree_com
+            residual, jacobian = [], []
+            for k in self.constraints:
+                p1, p2 = _anchor_points(model, data, k)
+                mujoco.mj_jac(model, data, self.jacp, None, p1, model.eq_obj1id[k])
+                mujoco.mj_jac(model, data, self.jacp2, None, p2, model.eq_obj2id[k])
+                residual.append(p1 - p2)
+                jacobian.append((self.jacp - self.jacp2)[:, self.dofs])
+            r = np.concatenate(residual)
+            if np.max(np.abs(r)) < CHAIN_TOLERANCE:
+                return data.qpos.copy()
+            delta = -np.linalg.lstsq(np.vstack(jacobian), r, rcond=None)[0]
+            largest = np.max(np.abs(delta))
+            if largest > self.max_step:
+                delta *= self.max_step / largest
+            step[self.dofs] = delta
+            mujoco.mj_integratePos(model, data.qpos, step, 1.0)
+        return None
+
+
+def solve_chains(
+    model: mujoco.MjModel,
+    qpos: np.ndarray,
+    free: list[str],
+    constraints: list[str],
+    max_iter: int = 50,
+    max_step: float = np.inf,
+) -> np.ndarray:
+    """:class:`ChainSolver` once: a new closed qpos; ``RuntimeError`` if it
+    does not converge."""
+    solved = ChainSolver(model, free, constraints, max_step).solve(qpos, max_iter)
+    if solved is None:
+        raise RuntimeError(f"closed chains {constraints} did not converge")
+    return solved
 
 
 def close_chains(model: mujoco.MjModel, qpos: np.ndarray, max_iter: int = 50) -> np.ndarray:
-    """Solve the passive joints so that every connect constraint holds.
-
-    Gauss-Newton on the stacked residual of :func:`connect_residuals`, with
-    the analytic Jacobian (``mj_jac``) restricted to the passive dofs and the
-    minimum-norm step (the rods' spin about their own axis is left at 0).
-    Returns a new qpos; raises ``RuntimeError`` if it does not converge.
-    """
-    data = mujoco.MjData(model)
-    data.qpos[:] = qpos
-    dofs = _passive_dofs(model)
-    jacp = np.zeros((3, model.nv))
-    jacp2 = np.zeros((3, model.nv))
-    for _ in range(max_iter):
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)  # mj_jac needs cdof and subtree_com
-        residual, jacobian = [], []
-        for k in _connects(model):
-            p1, p2 = _anchor_points(model, data, k)
-            mujoco.mj_jac(model, data, jacp, None, p1, model.eq_obj1id[k])
-            mujoco.mj_jac(model, data, jacp2, None, p2, model.eq_obj2id[k])
-            residual.append(p1 - p2)
-            jacobian.append((jacp - jacp2)[:, dofs])
-        r, jac = np.concatenate(residual), np.vstack(jacobian)
-        if np.max(np.abs(r)) < CHAIN_TOLERANCE:
-            return data.qpos.copy()
-        step = np.zeros(model.nv)
-        step[dofs] = -np.linalg.lstsq(jac, r, rcond=None)[0]
-        mujoco.mj_integratePos(model, data.qpos, step, 1.0)
-    raise RuntimeError(f"closed chains did not converge: residual {np.max(np.abs(r)):.3g} m")
+    """Solve the joints the nominal pose leaves free (rods, heel springs, toe
+    motors) so that every connect constraint holds. Returns a new qpos;
+    raises ``RuntimeError`` if it does not converge."""
+    free = [
+        model.joint(j).name
+        for j in range(model.njnt)
+        if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE
+        and model.joint(j).name not in fig.NOMINAL_STANDING
+    ]
+    constraints = [model.equality(k).name for k in _connects(model)]
+    return solve_chains(model, qpos, free, constraints, max_iter)
 
 
 def lowest_foot_point(model: mujoco.MjModel, data: mujoco.MjData) -> float:
@@ -118,7 +165,7 @@ def standing_state(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
     qpos = model.qpos0.copy()
     base_joint = model.body(BASE_BODY).jntadr[0]
     adr = model.jnt_qposadr[base_joint]
-    qpos[adr:adr + 7] = (0.0, 0.0, fig.STANDING_BASE_HEIGHT, 1.0, 0.0, 0.0, 0.0)
+    qpos[adr : adr + 7] = (0.0, 0.0, fig.STANDING_BASE_HEIGHT, 1.0, 0.0, 0.0, 0.0)
     for name, angle in fig.NOMINAL_STANDING.items():
         qpos[model.joint(name).qposadr[0]] = angle
     qpos = close_chains(model, qpos)

@@ -162,7 +162,7 @@ class DigitHopEnv(gym.Env):
         if schedule not in SCHEDULES:
             raise ValueError(f"schedule must be one of {SCHEDULES}, got {schedule!r}")
         command = options.get("command", (0.0, 0.0, 0.0))
-        episode_seed = int(self.np_random.integers(2**63))
+        episode_seed = self.world.episode_seed(self.np_random)
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:] = self.world.initial_qpos
         self.data.qvel[:] = self.world.initial_qvel
