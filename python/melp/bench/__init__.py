@@ -4,5 +4,6 @@
     python -m melp.bench slip --json     # one JSON object
 
 Never use these figures as test assertions: shared machines make timings
-noisy. Each benchmark repeats its measurements and reports the median.
+noisy. Each benchmark repeats its measurements and reports the best run
+(the ``timeit`` convention).
 """

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import os
 import resource
-import statistics
 import subprocess
 import sys
 import time
@@ -40,13 +39,14 @@ def standing_policy() -> np.ndarray:
     return weights
 
 
-def _median(fn) -> float:
+def _best(fn) -> float:
+    """Best of :data:`REPEATS` runs (s), the ``timeit`` convention."""
     times = []
     for _ in range(REPEATS):
         start = time.perf_counter()
         fn()
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return min(times)
 
 
 def peak_memory_mib(nsim: int = 64) -> float:
@@ -93,9 +93,9 @@ def run(nsim: int = NSIM, threads: int | None = None) -> dict:
         for _ in range(CONTROL_STEPS):
             env.step(action)
 
-    raw_s = _median(raw)
-    closed_s = _median(closed_loop)
-    env_s = _median(python_env)
+    raw_s = _best(raw)
+    closed_s = _best(closed_loop)
+    env_s = _best(python_env)
     raw_steps = nsim * CONTROL_STEPS * substeps / raw_s
     closed_steps = lengths[-1] * substeps / closed_s
     env_steps = CONTROL_STEPS * substeps / env_s

@@ -10,7 +10,6 @@ Measured in one run, on the same inputs:
 """
 
 import os
-import statistics
 import time
 
 import numpy as np
@@ -64,32 +63,33 @@ def scipy_stance(params: SlipParams, state: np.ndarray, rtol: float, atol: float
     )
 
 
-def median_time(fn, repeats: int, number: int) -> float:
-    """Median over ``repeats`` of the mean time (s) of ``number`` calls."""
+def best_time(fn, repeats: int, number: int) -> float:
+    """Best over ``repeats`` of the mean time (s) of ``number`` calls (the
+    ``timeit`` convention: the other runs were slowed by something else)."""
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
         for _ in range(number):
             fn()
         times.append((time.perf_counter() - start) / number)
-    return statistics.median(times)
+    return min(times)
 
 
 def run() -> dict:
     state = touchdown_state(-0.2, 1.0, 0.5)
     rust_liftoff = stance(PARAMS, state, rtol=RTOL, atol=ATOL).liftoff
     scipy_liftoff = scipy_stance(PARAMS, state, RTOL, ATOL)
-    rust_s = median_time(lambda: stance(PARAMS, state, rtol=RTOL, atol=ATOL), 7, 2000)
-    scipy_s = median_time(lambda: scipy_stance(PARAMS, state, RTOL, ATOL), 5, 10)
+    rust_s = best_time(lambda: stance(PARAMS, state, rtol=RTOL, atol=ATOL), 7, 2000)
+    scipy_s = best_time(lambda: scipy_stance(PARAMS, state, RTOL, ATOL), 5, 10)
 
     rng = np.random.default_rng(0)
     angles = rng.uniform(-0.35, 0.05, BATCH)
     speeds, sinks = rng.uniform(0.2, 1.5, BATCH), rng.uniform(0.2, 1.0, BATCH)
     batch = touchdown_state(angles, speeds, sinks).T
     threads = os.cpu_count() or 1
-    one = median_time(lambda: stance_batch(PARAMS, batch, rtol=RTOL, atol=ATOL, threads=1), 3, 1)
-    many = median_time(
-        lambda: stance_batch(PARAMS, batch, rtol=RTOL, atol=ATOL, threads=threads), 3, 1
+    one = best_time(lambda: stance_batch(PARAMS, batch, rtol=RTOL, atol=ATOL, threads=1), 7, 1)
+    many = best_time(
+        lambda: stance_batch(PARAMS, batch, rtol=RTOL, atol=ATOL, threads=threads), 7, 1
     )
     return {
         "rtol": RTOL,

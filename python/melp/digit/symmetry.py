@@ -55,18 +55,16 @@ class _SignedPermutation:
     def __call__(self, name: str, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=np.float64)
         if x.ndim == 0 or x.shape[-1] != self.source.size:
-            raise ValueError(
-                f"{name} must have shape (..., {self.source.size}), got {x.shape}"
-            )
+            raise ValueError(f"{name} must have shape (..., {self.source.size}), got {x.shape}")
         return self.sign * x[..., self.source]
 
 
 def _partner(name: str, kind: str) -> str:
     left, right = (f"{s}-" for s in SIDES)
     if name.startswith(left):
-        return right + name[len(left):]
+        return right + name[len(left) :]
     if name.startswith(right):
-        return left + name[len(right):]
+        return left + name[len(right) :]
     raise ValueError(f"{kind} {name!r} is neither on the left nor on the right: no mirror image")
 
 
@@ -89,8 +87,8 @@ def _state_maps(model: mujoco.MjModel) -> tuple[_SignedPermutation, _SignedPermu
     for j in range(model.njnt):
         kind, qa, va = model.jnt_type[j], model.jnt_qposadr[j], model.jnt_dofadr[j]
         if kind == J.mjJNT_FREE:  # mirrored in place
-            qsign[qa:qa + 7] = _POLAR_SIGN + _QUAT_SIGN
-            vsign[va:va + 6] = _POLAR_SIGN + _AXIAL_SIGN
+            qsign[qa : qa + 7] = _POLAR_SIGN + _QUAT_SIGN
+            vsign[va : va + 6] = _POLAR_SIGN + _AXIAL_SIGN
             continue
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
         k = _partner_id(joints, name, "joint")
@@ -101,8 +99,8 @@ def _state_maps(model: mujoco.MjModel) -> tuple[_SignedPermutation, _SignedPermu
             qsrc[kq], qsign[kq] = qa, -1.0
             vsrc[kv], vsign[kv] = va, -1.0
         elif kind == J.mjJNT_BALL:
-            qsrc[kq:kq + 4], qsign[kq:kq + 4] = np.arange(qa, qa + 4), _QUAT_SIGN
-            vsrc[kv:kv + 3], vsign[kv:kv + 3] = np.arange(va, va + 3), _AXIAL_SIGN
+            qsrc[kq : kq + 4], qsign[kq : kq + 4] = np.arange(qa, qa + 4), _QUAT_SIGN
+            vsrc[kv : kv + 3], vsign[kv : kv + 3] = np.arange(va, va + 3), _AXIAL_SIGN
         else:
             raise ValueError(f"joint {name!r}: cannot mirror a joint of type {J(kind).name}")
     return _SignedPermutation(qsrc, qsign), _SignedPermutation(vsrc, vsign)
