@@ -73,6 +73,15 @@ class HopOptions:
     terrain_seed: int = 0
     controller: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> HopOptions:
+        """Options by name; an unknown name is a ValueError listing the known ones."""
+        known = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(kwargs) - set(known))
+        if unknown:
+            raise ValueError(f"unknown options {unknown}; known: {known}")
+        return cls(**kwargs)
+
     def __post_init__(self) -> None:
         if self.terrain not in TERRAINS:
             raise ValueError(f"terrain must be one of {TERRAINS}, got {self.terrain!r}")

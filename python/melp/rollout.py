@@ -59,7 +59,7 @@ class BatchRollout:
     def __init__(self, nsim: int, nthread: int = 0, **options):
         if not isinstance(nsim, int) or nsim < 1:
             raise ValueError(f"nsim must be a positive integer, got {nsim!r}")
-        self.world = HopWorld(HopOptions(**options))
+        self.world = HopWorld(HopOptions.from_kwargs(**options))
         self.nsim = nsim
         self.batch = mujoco.batch.Batch(self.world.model, nsim, nthread)
         self.controller = self.world.controller(nsim)

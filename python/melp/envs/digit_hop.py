@@ -125,13 +125,18 @@ class DigitHopEnv(gym.Env):
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
+        **unknown: Any,
     ):
+        if unknown:
+            raise ValueError(
+                f"unknown options {sorted(unknown)} for melp/DigitHop-v0 (see DigitHopEnv)"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
-        self.world = HopWorld(HopOptions(
+        self.world = HopWorld(HopOptions.from_kwargs(
             model_path=None if model_path is None else str(model_path), terrain=terrain,
             slope_deg=slope_deg, step_height=step_height, push_force=push_force,
             obs_noise=obs_noise, randomize_scales=randomize_scales,
