@@ -54,6 +54,16 @@ def _actuator(model: mujoco.MjModel, name: str) -> int:
         raise ValueError(f"the model has no actuator {name!r}") from None
 
 
+def symmetric_arm_target(joint: str) -> float:
+    """The nominal standing angle (rad) of an arm joint, made left–right
+    symmetric (Agility's nominal arms differ by up to 0.02 rad between sides),
+    so that the controller commands mirror images for mirrored states."""
+    side, name = joint.split("-", 1)
+    left, right = fig.NOMINAL_STANDING[f"left-{name}"], fig.NOMINAL_STANDING[f"right-{name}"]
+    half = 0.5 * (left - right)
+    return half if side == "left" else -half
+
+
 def robot_layout(model: mujoco.MjModel) -> dict[str, Any]:
     """Where the controller finds each leg and arm of ``model`` (a Digit)."""
 
@@ -77,7 +87,7 @@ def robot_layout(model: mujoco.MjModel) -> dict[str, Any]:
         "arm_qpos": qpos(arms),
         "arm_dof": dof(arms),
         "arm_motors": [_actuator(model, a) for a in arms],
-        "arm_targets": [fig.NOMINAL_STANDING[a] for a in arms],
+        "arm_targets": [symmetric_arm_target(a) for a in arms],
         "gear": [float(g) for g in model.actuator_gear[:, 0]],
         "ctrl_limit": [float(c) for c in model.actuator_ctrlrange[:, 1]],
         "mass": float(mujoco.mj_getTotalmass(model)),

@@ -1,0 +1,178 @@
+"""Tests of melp.rollout.BatchRollout: result shapes and logs, episodes that end
+independently, divergence of one simulation in a batch, bad input and
+determinism. Episodes are short (``max_seconds`` 0.05–0.6 s).
+
+Two hand-made stance policies set the pace: STANDING (knee torque on the height
+error, hip pitch on the torso pitch) keeps the robot up for more than a second;
+FALLING (the same with the wrong sign on the pitch) topples it in about 0.2 s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from melp._core import ACTION_NAMES, OBSERVATION_NAMES
+from melp.rollout import BatchRollout
+
+_A = {name: i for i, name in enumerate(ACTION_NAMES)}
+_O = {name: i for i, name in enumerate(OBSERVATION_NAMES)}
+
+
+def _stance_policy(height_gain: float, pitch_gain: float) -> np.ndarray:
+    weights = np.zeros((14, 14))
+    weights[_A["stiffness"], _O["bias"]] = 1.0
+    weights[_A["knee_p"], _O["z_error"]] = height_gain
+    weights[_A["knee_v"], _O["zdot_error"]] = height_gain / 10
+    weights[_A["hip_pitch_p"], _O["pitch"]] = pitch_gain
+    weights[_A["hip_pitch_v"], _O["pitch_rate"]] = pitch_gain / 10
+    return weights
+
+
+STANDING = _stance_policy(5.0, 5.0)
+FALLING = _stance_policy(20.0, -5.0)
+SECONDS = 0.6
+STEPS = 600  # control steps of SECONDS
+
+
+@pytest.fixture(scope="module")
+def pair() -> BatchRollout:
+    return BatchRollout(nsim=2, max_seconds=SECONDS)
+
+
+def test_results_have_one_entry_per_simulation_and_logs_on_request() -> None:
+    rollout = BatchRollout(nsim=3, max_seconds=0.05)
+    weights = np.stack([STANDING] * 3)
+    result = rollout.run(weights)
+    for name in ("returns", "lengths", "terminated", "diverged", "touchdowns"):
+        assert getattr(result, name).shape == (3,), name
+    assert result.terminated.dtype == bool and result.diverged.dtype == bool
+    assert result.logs is None
+    np.testing.assert_array_equal(result.lengths, [50, 50, 50])
+    assert result.observations_seen.shape == (3 + 150, 14)  # the first ones, then each step
+    logged = rollout.run(weights, log=True)
+    shapes = {k: v.shape for k, v in logged.logs.items()}
+    assert shapes == {
+        "observation": (50, 3, 14), "reward": (50, 3), "flight": (50, 3),
+        "base_position": (50, 3, 3),
+    }, shapes  # fmt: skip
+    np.testing.assert_array_equal(logged.returns, result.returns)
+    np.testing.assert_allclose(logged.logs["reward"].sum(axis=0), logged.returns, rtol=1e-12)
+    short = rollout.run(weights, max_steps=7, log=True)
+    np.testing.assert_array_equal(short.lengths, [7, 7, 7])
+    assert short.logs["reward"].shape == (7, 3)
+
+
+def test_episodes_end_independently_and_an_ended_one_stops_accumulating(pair) -> None:
+    result = pair.run(np.stack([FALLING, STANDING]), log=True)
+    fell, stood = result.lengths
+    assert fell < STEPS // 2 and stood == STEPS, result.lengths
+    np.testing.assert_array_equal(result.terminated, [True, False])
+    rewards = result.logs["reward"]
+    assert result.returns[0] == pytest.approx(rewards[:fell, 0].sum(), rel=1e-12)
+    assert np.all(rewards[fell:, 0] == 0.0), "rewards after the end"
+    observations = result.logs["observation"][fell - 1 :, 0]
+    assert np.all(observations == observations[0]), "observation changed after the end"
+    positions = result.logs["base_position"][fell:, 0]
+    assert np.all(positions == positions[0]), "the ended simulation was stepped on"
+    assert len(result.observations_seen) == 2 + fell + stood
+    # the other simulation of the batch changes nothing
+    alone = BatchRollout(nsim=1, max_seconds=SECONDS).run(FALLING[None], seeds=[0])
+    assert alone.lengths[0] == fell and alone.returns[0] == result.returns[0]
+
+
+def test_enormous_finite_weights_saturate_the_motors_without_diverging(pair) -> None:
+    rng = np.random.default_rng(0)
+    weights = np.stack([1e8 * rng.normal(size=(14, 14)), STANDING])
+    result = pair.run(weights)
+    assert not result.diverged.any(), result.diverged
+    np.testing.assert_array_equal(result.terminated, [True, False])
+    assert result.lengths[1] == STEPS
+
+
+def test_a_diverging_simulation_is_flagged_while_the_others_finish(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its instability warnings to MUJOCO_LOG.TXT
+    weights = np.stack([STANDING] * 3)
+    clean = BatchRollout(nsim=3, max_seconds=SECONDS).run(weights)
+    rollout = BatchRollout(nsim=3, max_seconds=SECONDS)
+    rollout.batch.expand("actuator_gear")[1] *= 1e3  # simulation 1's motors absurdly strong
+    result = rollout.run(weights)
+    np.testing.assert_array_equal(result.diverged, [False, True, False])
+    np.testing.assert_array_equal(result.terminated, [False, True, False])
+    assert result.lengths[1] < 50 and list(result.lengths[[0, 2]]) == [STEPS, STEPS]
+    assert np.isfinite(result.returns).all(), result.returns
+    np.testing.assert_array_equal(result.returns[[0, 2]], clean.returns[[0, 2]])
+    np.testing.assert_array_equal(result.touchdowns[[0, 2]], clean.touchdowns[[0, 2]])
+
+
+# --- bad input -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"weights": np.zeros((2, 14, 13))}, r"weights must have shape \(2, 14, 14\)"),
+        ({"weights": np.zeros((14, 14))}, r"weights must have shape \(2, 14, 14\)"),
+        ({"weights": np.full((2, 14, 14), np.nan)}, "weights must be finite"),
+        ({"commands": np.zeros((2, 2))}, r"commands must have shape \(2, 3\)"),
+        ({"commands": np.zeros(3)}, r"commands must have shape \(2, 3\)"),
+        ({"seeds": [0, 1, 2]}, "seeds must have 2 entries"),
+        ({"seeds": [0]}, "seeds must have 2 entries"),
+        ({"max_steps": 0}, "max_steps must be >= 1"),
+        ({"std": np.zeros(14)}, "std"),
+        ({"mean": np.zeros(13)}, "mean"),
+        ({"schedule": "zigzag"}, "schedule must be one of"),
+    ],
+)
+def test_bad_run_arguments_are_value_errors_naming_them(pair, change, match) -> None:
+    arguments = {"weights": np.stack([STANDING] * 2), "max_steps": 3, **change}
+    with pytest.raises(ValueError, match=match):
+        pair.run(**arguments)
+    assert pair.run(np.stack([STANDING] * 2), max_steps=3).lengths.tolist() == [3, 3]
+
+
+@pytest.mark.parametrize(
+    ("arguments", "match"),
+    [
+        ({"nsim": 0}, "nsim must be a positive integer"),
+        ({"nsim": -2}, "nsim must be a positive integer"),
+        ({"nsim": 1.5}, "nsim must be a positive integer"),
+        ({"nsim": 1, "terrain": "lava"}, "terrain must be one of"),
+        ({"nsim": 1, "max_seconds": 0.0}, "max_seconds must be > 0"),
+        ({"nsim": 1, "horizon": 3.0}, r"unknown options \['horizon'\]"),
+    ],
+)
+def test_bad_construction_is_a_value_error_naming_it(arguments, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        BatchRollout(**arguments)
+
+
+# --- determinism -------------------------------------------------------------------
+
+
+def _noisy_runs(nthread: int, seeds: list[int]):
+    rollout = BatchRollout(nsim=3, nthread=nthread, max_seconds=0.3, obs_noise=0.05,
+                           randomize_scales=0.2)  # fmt: skip
+    weights = np.stack([STANDING, FALLING, 0.5 * STANDING])
+    commands = [(0.1, 0.0, 0.0), (0.0, 0.1, 0.2), (-0.1, 0.0, -0.2)]
+    return [rollout.run(weights, commands=commands, seeds=seeds, log=True) for _ in range(2)]
+
+
+def _assert_same_bits(a, b) -> None:
+    for name in ("returns", "lengths", "terminated", "diverged", "touchdowns",
+                 "observations_seen"):  # fmt: skip
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    for name in a.logs:
+        assert np.array_equal(a.logs[name], b.logs[name]), name
+
+
+def test_same_seeds_give_the_same_bits_at_any_thread_count() -> None:
+    first, again = _noisy_runs(nthread=1, seeds=[3, 4, 5])
+    _assert_same_bits(first, again)  # the same rollout, run twice
+    for result in _noisy_runs(nthread=2, seeds=[3, 4, 5]):
+        _assert_same_bits(first, result)
+    other, _ = _noisy_runs(nthread=2, seeds=[6, 4, 5])
+    assert not np.array_equal(other.logs["observation"][:, 0], first.logs["observation"][:, 0])
+    np.testing.assert_array_equal(
+        other.logs["observation"][:, 1:], first.logs["observation"][:, 1:]
+    )
