@@ -80,10 +80,10 @@ def _random_qpos(model: mujoco.MjModel, rng: np.random.Generator) -> np.ndarray:
         adr = model.jnt_qposadr[j]
         kind = model.jnt_type[j]
         if kind == mujoco.mjtJoint.mjJNT_FREE:
-            qpos[adr:adr + 3] = rng.uniform([-1.0, -1.0, 0.5], [1.0, 1.0, 1.5])
-            qpos[adr + 3:adr + 7] = _unit(rng.normal(size=4))
+            qpos[adr : adr + 3] = rng.uniform([-1.0, -1.0, 0.5], [1.0, 1.0, 1.5])
+            qpos[adr + 3 : adr + 7] = _unit(rng.normal(size=4))
         elif kind == mujoco.mjtJoint.mjJNT_BALL:
-            qpos[adr:adr + 4] = _unit(rng.normal(size=4))
+            qpos[adr : adr + 4] = _unit(rng.normal(size=4))
         elif model.jnt_limited[j]:
             qpos[adr] = rng.uniform(*model.jnt_range[j])
         else:  # the shin springs
@@ -129,8 +129,8 @@ def test_right_limbs_move_as_mirror_images_of_left_limbs(ours: mujoco.MjModel) -
         src = ours.joint(left).qposadr[0]
         dst = ours.joint(left.replace("left-", "right-", 1)).qposadr[0]
         if ours.joint(left).type == mujoco.mjtJoint.mjJNT_BALL:
-            w, x, y, z = qpos[src:src + 4]
-            qpos[dst:dst + 4] = (w, -x, y, -z)
+            w, x, y, z = qpos[src : src + 4]
+            qpos[dst : dst + 4] = (w, -x, y, -z)
         else:
             qpos[dst] = -qpos[src]
     data.qpos[:] = qpos
@@ -154,9 +154,11 @@ def test_total_mass_matches_reference(ours: mujoco.MjModel, reference: mujoco.Mj
 def test_joint_and_motor_names_match_reference_in_order(
     ours: mujoco.MjModel, reference: mujoco.MjModel
 ) -> None:
-    for objtype, count in ((mujoco.mjtObj.mjOBJ_JOINT, "njnt"),
-                           (mujoco.mjtObj.mjOBJ_ACTUATOR, "nu"),
-                           (mujoco.mjtObj.mjOBJ_BODY, "nbody")):
+    for objtype, count in (
+        (mujoco.mjtObj.mjOBJ_JOINT, "njnt"),
+        (mujoco.mjtObj.mjOBJ_ACTUATOR, "nu"),
+        (mujoco.mjtObj.mjOBJ_BODY, "nbody"),
+    ):
         assert _names(ours, objtype, getattr(ours, count)) == _names(
             reference, objtype, getattr(reference, count)
         )
@@ -167,15 +169,41 @@ def test_joint_motor_constraint_and_contact_figures_match_reference(
 ) -> None:
     """The figures the dynamics use are those of the reference (to 1e-12)."""
     for field in (
-        "body_parentid", "body_pos", "body_quat", "body_mass", "body_ipos", "body_iquat",
-        "body_inertia", "jnt_type", "jnt_axis", "jnt_limited", "jnt_range",
-        "jnt_stiffness", "jnt_solref", "qpos_spring", "dof_damping", "dof_frictionloss",
-        "dof_armature", "eq_type", "eq_obj1id", "eq_obj2id", "eq_data", "eq_solref",
-        "eq_solimp", "actuator_trnid", "actuator_gear", "actuator_ctrlrange",
-        "actuator_ctrllimited", "actuator_gainprm", "actuator_biasprm",
+        "body_parentid",
+        "body_pos",
+        "body_quat",
+        "body_mass",
+        "body_ipos",
+        "body_iquat",
+        "body_inertia",
+        "jnt_type",
+        "jnt_axis",
+        "jnt_limited",
+        "jnt_range",
+        "jnt_stiffness",
+        "jnt_solref",
+        "qpos_spring",
+        "dof_damping",
+        "dof_frictionloss",
+        "dof_armature",
+        "eq_type",
+        "eq_obj1id",
+        "eq_obj2id",
+        "eq_data",
+        "eq_solref",
+        "eq_solimp",
+        "actuator_trnid",
+        "actuator_gear",
+        "actuator_ctrlrange",
+        "actuator_ctrllimited",
+        "actuator_gainprm",
+        "actuator_biasprm",
     ):
         np.testing.assert_allclose(
-            getattr(ours, field), getattr(reference, field), rtol=0, atol=1e-12,
+            getattr(ours, field),
+            getattr(reference, field),
+            rtol=0,
+            atol=1e-12,
             err_msg=field,
         )
 
@@ -184,15 +212,39 @@ def test_joint_motor_constraint_and_contact_figures_match_reference(
 
     mine, theirs = colliding(ours), colliding(reference)
     assert len(mine) == len(theirs)
-    for field in ("geom_type", "geom_bodyid", "geom_size", "geom_pos", "geom_quat",
-                  "geom_contype", "geom_conaffinity", "geom_condim", "geom_priority",
-                  "geom_friction", "geom_solref", "geom_solimp", "geom_margin"):
+    for field in (
+        "geom_type",
+        "geom_bodyid",
+        "geom_size",
+        "geom_pos",
+        "geom_quat",
+        "geom_contype",
+        "geom_conaffinity",
+        "geom_condim",
+        "geom_priority",
+        "geom_friction",
+        "geom_solref",
+        "geom_solimp",
+        "geom_margin",
+    ):
         np.testing.assert_allclose(
-            getattr(ours, field)[mine], getattr(reference, field)[theirs], rtol=0,
-            atol=1e-12, err_msg=field,
+            getattr(ours, field)[mine],
+            getattr(reference, field)[theirs],
+            rtol=0,
+            atol=1e-12,
+            err_msg=field,
         )
-    for option in ("timestep", "gravity", "solver", "iterations", "tolerance", "cone",
-                   "integrator", "impratio", "ls_iterations"):
+    for option in (
+        "timestep",
+        "gravity",
+        "solver",
+        "iterations",
+        "tolerance",
+        "cone",
+        "integrator",
+        "impratio",
+        "ls_iterations",
+    ):
         assert np.all(getattr(ours.opt, option) == getattr(reference.opt, option)), option
 
 
@@ -217,8 +269,10 @@ def test_body_positions_and_mass_matrix_match_reference_at_random_configurations
         assert mass_error < 1e-3, (mass_error, qpos)
         worst_position = max(worst_position, position_error)
         worst_mass = max(worst_mass, mass_error)
-    print(f"max body position error {worst_position:.3g} m, "
-          f"max mass-matrix relative error {worst_mass:.3g}")
+    print(
+        f"max body position error {worst_position:.3g} m, "
+        f"max mass-matrix relative error {worst_mass:.3g}"
+    )
 
 
 def test_passive_drop_base_height_tracks_reference(

@@ -102,9 +102,7 @@ class HopOptions:
         if not 0.0 <= self.randomize_scales < 1.0:
             raise ValueError(f"randomize_scales must be in [0, 1), got {self.randomize_scales}")
         if not 0.0 < self.torque_limit_scale <= 1.0:
-            raise ValueError(
-                f"torque_limit_scale must be in (0, 1], got {self.torque_limit_scale}"
-            )
+            raise ValueError(f"torque_limit_scale must be in (0, 1], got {self.torque_limit_scale}")
         if self.max_seconds <= 0.0:
             raise ValueError(f"max_seconds must be > 0, got {self.max_seconds}")
         set_(self, "controller", controller_config(self.controller))

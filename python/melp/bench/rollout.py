@@ -115,13 +115,15 @@ def run(nsim: int = NSIM, threads: int | None = None) -> dict:
 
 
 def table(r: dict) -> str:
-    return "\n".join([
-        f"Rollouts: {r['nsim']} simulations, {r['threads']} threads, "
-        f"{r['control_steps']} control steps of {r['substeps']} physics steps",
-        f"  raw Batch.step (constant ctrl)  {r['raw_steps_per_s']:12,.0f} steps/s",
-        f"  closed-loop batched rollout     {r['closed_loop_steps_per_s']:12,.0f} steps/s",
-        f"  single env, Python loop         {r['python_env_steps_per_s']:12,.0f} steps/s",
-        f"  closed loop / raw               {r['closed_loop_over_raw']:12.2f}",
-        f"  closed loop / Python env        {r['closed_loop_over_python_env']:12.2f} x",
-        f"  peak memory, 64 simulations     {r['peak_memory_64_sims_mib']:12.0f} MiB",
-    ])
+    return "\n".join(
+        [
+            f"Rollouts: {r['nsim']} simulations, {r['threads']} threads, "
+            f"{r['control_steps']} control steps of {r['substeps']} physics steps",
+            f"  raw Batch.step (constant ctrl)  {r['raw_steps_per_s']:12,.0f} steps/s",
+            f"  closed-loop batched rollout     {r['closed_loop_steps_per_s']:12,.0f} steps/s",
+            f"  single env, Python loop         {r['python_env_steps_per_s']:12,.0f} steps/s",
+            f"  closed loop / raw               {r['closed_loop_over_raw']:12.2f}",
+            f"  closed loop / Python env        {r['closed_loop_over_python_env']:12.2f} x",
+            f"  peak memory, 64 simulations     {r['peak_memory_64_sims_mib']:12.0f} MiB",
+        ]
+    )

@@ -32,9 +32,7 @@ LEG_JOINTS: dict[str, tuple[str, ...]] = {s: _joint_names(fig.LEFT_LEG, s) for s
 """Per side, the 14 leg joints in model order (hinges, and the 3 rod ball joints)."""
 ARM_JOINTS: dict[str, tuple[str, ...]] = {s: _joint_names(fig.LEFT_ARM, s) for s in SIDES}
 """Per side, the 4 arm joints in model order."""
-JOINT_NAMES: tuple[str, ...] = tuple(
-    name for s in SIDES for name in LEG_JOINTS[s] + ARM_JOINTS[s]
-)
+JOINT_NAMES: tuple[str, ...] = tuple(name for s in SIDES for name in LEG_JOINTS[s] + ARM_JOINTS[s])
 """The 36 named joints in model order; the base's free joint (first) is unnamed."""
 MOTOR_NAMES: tuple[str, ...] = tuple(
     f"{s}-{joint}" for s in SIDES for joint, _, _ in fig.LEG_MOTORS + fig.ARM_MOTORS
@@ -127,20 +125,32 @@ def mirrored(link: Link) -> Link:
 def _add_shape(body: mujoco.MjsBody, shape: Shape, collision: tuple[int, int]) -> None:
     size = list(shape.size) + [0.0] * (3 - len(shape.size))
     body.add_geom(
-        type=_GEOM_TYPES[shape.type], size=size, pos=shape.pos, euler=shape.euler,
-        contype=collision[0], conaffinity=collision[1], condim=3,
-        friction=fig.FRICTION, solref=fig.GEOM_SOLREF,
+        type=_GEOM_TYPES[shape.type],
+        size=size,
+        pos=shape.pos,
+        euler=shape.euler,
+        contype=collision[0],
+        conaffinity=collision[1],
+        condim=3,
+        friction=fig.FRICTION,
+        solref=fig.GEOM_SOLREF,
     )
 
 
 def _add_joint(body: mujoco.MjsBody, name: str, joint: Joint) -> None:
     body.add_joint(
-        name=name, type=_JOINT_TYPES[joint.kind], axis=joint.axis,
-        limited=mujoco.mjtLimited.mjLIMITED_FALSE if joint.range_deg is None
+        name=name,
+        type=_JOINT_TYPES[joint.kind],
+        axis=joint.axis,
+        limited=mujoco.mjtLimited.mjLIMITED_FALSE
+        if joint.range_deg is None
         else mujoco.mjtLimited.mjLIMITED_TRUE,
         range=joint.range_deg or (0.0, 0.0),
-        damping=joint.damping, frictionloss=joint.frictionloss, armature=joint.armature,
-        stiffness=joint.stiffness, solref_limit=fig.JOINT_SOLREF_LIMIT,
+        damping=joint.damping,
+        frictionloss=joint.frictionloss,
+        armature=joint.armature,
+        stiffness=joint.stiffness,
+        solref_limit=fig.JOINT_SOLREF_LIMIT,
     )
 
 
@@ -160,8 +170,12 @@ def _add_link(
     # a visual stick from the parent's origin to this body's origin
     if link.mass > 0 and np.linalg.norm(link.pos) > 1e-3:
         parent.add_geom(
-            type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=(0.0, 0.0, 0.0, *link.pos),
-            size=(0.012, 0.0, 0.0), contype=0, conaffinity=0, group=_VISUAL_GROUP,
+            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            fromto=(0.0, 0.0, 0.0, *link.pos),
+            size=(0.012, 0.0, 0.0),
+            contype=0,
+            conaffinity=0,
+            group=_VISUAL_GROUP,
             rgba=_VISUAL_RGBA,
         )
     return body
@@ -173,15 +187,20 @@ def _add_limb(
     bodies = {"base": base}
     for link in links:
         placed = mirrored(link) if side == "right" else link
-        bodies[link.name] = _add_link(bodies[link.parent], placed, f"{side}-{link.name}",
-                                      collision)
+        bodies[link.name] = _add_link(bodies[link.parent], placed, f"{side}-{link.name}", collision)
 
 
 def _add_floor(spec: mujoco.MjSpec) -> None:
     spec.worldbody.add_geom(
-        name=FLOOR_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, size=(0.0, 0.0, 1.0),
-        contype=fig.FLOOR_COLLISION[0], conaffinity=fig.FLOOR_COLLISION[1], condim=3,
-        friction=fig.FRICTION, priority=fig.FLOOR_PRIORITY, solref=fig.GEOM_SOLREF,
+        name=FLOOR_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=(0.0, 0.0, 1.0),
+        contype=fig.FLOOR_COLLISION[0],
+        conaffinity=fig.FLOOR_COLLISION[1],
+        condim=3,
+        friction=fig.FRICTION,
+        priority=fig.FLOOR_PRIORITY,
+        solref=fig.GEOM_SOLREF,
         rgba=(0.25, 0.25, 0.25, 1.0),
     )
 
@@ -206,8 +225,11 @@ def build_digit_spec() -> mujoco.MjSpec:
     _add_floor(spec)
     base_link = fig.BASE
     base = spec.worldbody.add_body(
-        name=BASE_BODY, mass=base_link.mass, ipos=base_link.com,
-        fullinertia=base_link.inertia, explicitinertial=True,
+        name=BASE_BODY,
+        mass=base_link.mass,
+        ipos=base_link.com,
+        fullinertia=base_link.inertia,
+        explicitinertial=True,
     )
     base.add_freejoint().solref_limit = fig.JOINT_SOLREF_LIMIT
     for shape in base_link.shapes:
@@ -219,19 +241,25 @@ def build_digit_spec() -> mujoco.MjSpec:
     for side in SIDES:
         for name, body1, body2, anchor in fig.LEFT_CONNECTS:
             connect = spec.add_equality(
-                name=f"{side}-{name}", type=mujoco.mjtEq.mjEQ_CONNECT,
-                objtype=mujoco.mjtObj.mjOBJ_BODY, name1=f"{side}-{body1}",
+                name=f"{side}-{name}",
+                type=mujoco.mjtEq.mjEQ_CONNECT,
+                objtype=mujoco.mjtObj.mjOBJ_BODY,
+                name1=f"{side}-{body1}",
                 name2=f"{side}-{body2}",
-                solref=fig.EQUALITY_SOLREF, solimp=fig.EQUALITY_SOLIMP,
+                solref=fig.EQUALITY_SOLREF,
+                solimp=fig.EQUALITY_SOLIMP,
             )
             connect.data[:3] = anchor if side == "left" else _flip(anchor)
     for side in SIDES:
         for joint, gear, limit in fig.LEG_MOTORS + fig.ARM_MOTORS:
             name = f"{side}-{joint}"
             motor = spec.add_actuator(
-                name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                name=name,
+                target=name,
+                trntype=mujoco.mjtTrn.mjTRN_JOINT,
                 gear=[gear, 0.0, 0.0, 0.0, 0.0, 0.0],
-                ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE, ctrlrange=(-limit, limit),
+                ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                ctrlrange=(-limit, limit),
             )
             motor.set_to_motor()
     return spec
@@ -293,15 +321,20 @@ def add_hopping_features(spec: mujoco.MjSpec) -> mujoco.MjSpec:
     s = mujoco.mjtSensor
     site = mujoco.mjtObj.mjOBJ_SITE
     for kind, sensor_type in (
-        ("quat", s.mjSENS_FRAMEQUAT), ("gyro", s.mjSENS_GYRO),
-        ("velocimeter", s.mjSENS_VELOCIMETER), ("accelerometer", s.mjSENS_ACCELEROMETER),
+        ("quat", s.mjSENS_FRAMEQUAT),
+        ("gyro", s.mjSENS_GYRO),
+        ("velocimeter", s.mjSENS_VELOCIMETER),
+        ("accelerometer", s.mjSENS_ACCELEROMETER),
         ("pos", s.mjSENS_FRAMEPOS),
     ):
-        spec.add_sensor(name=IMU_SENSORS[kind], type=sensor_type, objtype=site,
-                        objname=BASE_SITE)
+        spec.add_sensor(name=IMU_SENSORS[kind], type=sensor_type, objtype=site, objname=BASE_SITE)
     for side in SIDES:
-        spec.add_sensor(name=SPRING_SENSORS[side], type=s.mjSENS_JOINTPOS,
-                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=SPRING_JOINTS[side])
+        spec.add_sensor(
+            name=SPRING_SENSORS[side],
+            type=s.mjSENS_JOINTPOS,
+            objtype=mujoco.mjtObj.mjOBJ_JOINT,
+            objname=SPRING_JOINTS[side],
+        )
     return spec
 
 
