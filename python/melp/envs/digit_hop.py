@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from typing import Any
 
 import gymnasium as gym
@@ -222,6 +223,8 @@ class DigitHopEnv(gym.Env):
             return None
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+            # Free the GL context at exit, before Python tears OpenGL down.
+            self._close_renderer = weakref.finalize(self, self._renderer.close)
         camera = mujoco.MjvCamera()
         camera.lookat[:] = self.data.qpos[:3]
         camera.distance, camera.azimuth, camera.elevation = 3.0, 90.0, -15.0
@@ -230,7 +233,7 @@ class DigitHopEnv(gym.Env):
 
     def close(self) -> None:
         if self._renderer is not None:
-            self._renderer.close()
+            self._close_renderer()
             self._renderer = None
         if self._viewer is not None:
             self._viewer.close()
