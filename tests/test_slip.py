@@ -27,6 +27,7 @@ from melp.slip import (
     energy,
     fixed_points,
     hop_reference,
+    hop_reference_batch,
     return_map,
     return_map_batch,
     stance,
@@ -73,6 +74,22 @@ def assert_same_bits(a, b, message: str = "") -> None:
 
 def leg_length_of(state) -> float:
     return float(np.hypot(state[0], state[2]))
+
+
+def test_hop_reference_batch_equals_a_loop_of_hop_reference_bit_for_bit():
+    angles = np.linspace(-0.3, 0.1, 9)
+    states = np.stack([np.sin(angles), 0.8 + angles, np.cos(angles), -0.4 - 0.5 * angles], 1)
+    soft = SlipParams(mass=50.0, leg_length=1.0, stiffness=400.0)
+    params = [HOPPER if i % 3 else soft for i in range(len(states))]
+    for batch_params, angle in ((HOPPER, None), (params, -0.2)):
+        rows = batch_params if isinstance(batch_params, list) else [batch_params] * len(states)
+        expected = [hop_reference(p, s, 1e-3, angle) for p, s in zip(rows, states, strict=True)]
+        for threads in (None, 1, 2):
+            batch = hop_reference_batch(batch_params, states, 1e-3, angle, threads=threads)
+            for i, (got, want) in enumerate(zip(batch, expected, strict=True)):
+                where = f"row {i}, threads={threads}"
+                assert_same_bits(got.samples, want.samples, where)
+                assert got.failure == want.failure, where
 
 
 # --------------------------------------------------------------------------

@@ -110,6 +110,18 @@ def hop_reference(
     atol: float = 1e-12,
     t_max: float = 5.0,
 ) -> HopReference: ...
+def hop_reference_batch(
+    params: SlipParams | Sequence[SlipParams],
+    touchdown_states: ArrayLike,
+    dt: float,
+    touchdown_angle: float | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    t_max: float = 5.0,
+    threads: int | None = None,
+) -> list[HopReference]:
+    """hop_reference for each row of touchdown_states (B, 4), in parallel."""
+
 def return_map(
     params: SlipParams,
     speed: float,

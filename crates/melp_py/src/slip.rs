@@ -336,6 +336,30 @@ fn hop_reference(
 }
 
 #[pyfunction]
+#[pyo3(signature = (params, touchdown_states, dt, touchdown_angle = None, rtol = 1e-10, atol = 1e-12, t_max = 5.0, threads = None))]
+#[allow(clippy::too_many_arguments)]
+fn hop_reference_batch(
+    py: Python<'_>,
+    params: &Bound<'_, PyAny>,
+    touchdown_states: &Bound<'_, PyAny>,
+    dt: f64,
+    touchdown_angle: Option<f64>,
+    rtol: f64,
+    atol: f64,
+    t_max: f64,
+    threads: Option<usize>,
+) -> PyResult<Vec<HopReference>> {
+    let params = params_list(params)?;
+    let states = rows4("touchdown_states", touchdown_states)?;
+    let end = touchdown_angle.map_or(FlightEnd::TouchdownHeight, FlightEnd::TouchdownAngle);
+    let opts = options(rtol, atol, t_max);
+    let references = run(py, threads, || {
+        core::hop_reference_batch(&params, &states, dt, end, &opts)
+    })?;
+    Ok(references.into_iter().map(HopReference).collect())
+}
+
+#[pyfunction]
 #[pyo3(signature = (params, speed, apex_height, touchdown_angle, rtol = 1e-10, atol = 1e-12))]
 fn return_map(
     py: Python<'_>,
@@ -425,6 +449,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(stance_batch, m)?)?;
     m.add_function(wrap_pyfunction!(energy, m)?)?;
     m.add_function(wrap_pyfunction!(hop_reference, m)?)?;
+    m.add_function(wrap_pyfunction!(hop_reference_batch, m)?)?;
     m.add_function(wrap_pyfunction!(return_map, m)?)?;
     m.add_function(wrap_pyfunction!(return_map_batch, m)?)?;
     m.add_function(wrap_pyfunction!(fixed_points, m)?)?;
