@@ -40,6 +40,7 @@ from melp.hopping import (
     SCHEDULES,
     YAW_AMPLITUDE,
     YAW_PERIOD,
+    HopOptions,
     HopWorld,
 )
 from melp.policy import SparseLinearPolicy
@@ -428,6 +429,44 @@ def test_scripted_hop_lifts_off_flies_and_touches_down_at_physical_times(
     ballistic = 2.0 * LAUNCH_SPEED / G
     assert abs(t_landing - ballistic) < 0.05, (t_landing, ballistic)
     assert history[landing][1]["reference"][0] == pytest.approx(0.0, abs=DT), "re-planned"
+
+
+def test_shin_springs_mark_touchdown_only_when_they_compress(model: mujoco.MjModel) -> None:
+    # After liftoff a shin spring swings past its rest angle the other way:
+    # that extension must not count as a landing; a compression must.
+    world = HopWorld(HopOptions())
+    controller = world.controller(nsim=1)
+    qpos, qvel = world.initial_qpos.copy(), world.initial_qvel.copy()
+    shin = model.jnt_qposadr[model.joint("left-shin").id]  # left: compression < 0
+    qpos[[shin, model.jnt_qposadr[model.joint("right-shin").id]]] = 0.0
+    world.reset_controller(controller, [0], qpos[None], qvel[None],
+                           [world.schedule((0.0, 0.0, 0.0))], [0])  # fmt: skip
+    qvel[2] = 0.5  # the whole robot rising: liftoff once the stance is old enough
+    phases = []
+    for k in range(1, 100):
+        qpos[2] = world.initial_qpos[2] + 0.5 * k * DT
+        phases.append(bool(controller.observe(qpos[None], qvel[None])["flight"][0]))
+    assert phases[-1], "no liftoff while rising with unloaded springs"
+    qvel[2] = -0.5
+    qpos[shin] = 2 * DEFAULT_CONFIG["touchdown_deflection"]  # extension swing
+    report = controller.observe(qpos[None], qvel[None])
+    assert report["flight"][0] and report["touchdowns"][0] == 0, "extension taken for a landing"
+    qpos[shin] = -2 * DEFAULT_CONFIG["touchdown_deflection"]  # compression
+    report = controller.observe(qpos[None], qvel[None])
+    assert not report["flight"][0] and report["touchdowns"][0] == 1, "compression not a landing"
+
+
+def test_liftoff_waits_for_the_springs_to_unload(model: mujoco.MjModel) -> None:
+    world = HopWorld(HopOptions())
+    controller = world.controller(nsim=1)
+    qpos, qvel = world.initial_qpos.copy(), world.initial_qvel.copy()  # springs loaded
+    world.reset_controller(controller, [0], qpos[None], qvel[None],
+                           [world.schedule((0.0, 0.0, 0.0))], [0])  # fmt: skip
+    qvel[2] = 0.5
+    for k in range(1, 100):
+        qpos[2] = world.initial_qpos[2] + 0.5 * k * DT
+        report = controller.observe(qpos[None], qvel[None])
+        assert not report["flight"][0], f"liftoff with loaded springs at step {k}"
 
 
 def test_push_force_acts_on_the_base_only_during_stance() -> None:

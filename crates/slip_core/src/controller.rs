@@ -23,6 +23,7 @@
 use crate::ars::{gaussian, uniform};
 use crate::error::{finite, length, positive, MelpError, Result};
 use crate::kinematics::{AnkleTransmission, LegKinematics};
+use crate::policy::weighted_sum;
 use crate::slip::{self, FlightEnd, HopReference, SlipParams, StanceOptions};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -177,7 +178,9 @@ pub struct ControllerConfig {
     pub foot_scale: [f64; 3],
     /// `Y_f^off`, `Z_f^off` (m), eqs. (11)–(12).
     pub foot_offset: [f64; 2],
-    /// `Q_ap^off`, `Q_ar^off` (rad), eqs. (8)–(9).
+    /// `Q_ap^off`, `Q_ar^off` (rad), eqs. (8)–(9). The paper's 0.04 and
+    /// 0.366 rad belong to the hardware's joint zeros; in this model toe
+    /// pitch and roll are 0 with the foot in its assembly pose, so 0.
     pub ankle_offset: [f64; 2],
     /// Leg PD in flight: stiffness (N m/rad) and damping (N m s/rad) of hip
     /// roll, hip pitch, knee.
@@ -198,7 +201,8 @@ pub struct ControllerConfig {
     /// its growth per m/s of heading speed (paper: 0.04 m at 0, 0.15 m at
     /// 0.52 m/s).
     pub jump_height: [f64; 2],
-    /// Shin-spring deflection (rad) that marks a touchdown.
+    /// Shin-spring compression (rad) that marks a touchdown; below it both
+    /// legs count as unloaded (needed for liftoff).
     pub touchdown_deflection: f64,
     /// Shortest stance and flight phases (s) before a phase change counts.
     pub min_phase_time: f64,
@@ -222,7 +226,7 @@ impl Default for ControllerConfig {
             torque_scale_v: [10.0, 10.0, 20.0],
             foot_scale: [20.0, 10.0, 20.0],
             foot_offset: [0.1, -1.0],
-            ankle_offset: [0.04, 0.366],
+            ankle_offset: [0.0, 0.0],
             leg_kp: [300.0, 300.0, 300.0],
             leg_kd: [8.0, 8.0, 8.0],
             hip_yaw_gains: [100.0, 4.0],
@@ -825,9 +829,7 @@ impl BatchController {
         Ok(self.controls(|i, observation| {
             let w = &weights[i * N_ACT * N_OBS..(i + 1) * N_ACT * N_OBS];
             std::array::from_fn(|r| {
-                (0..N_OBS)
-                    .map(|c| w[r * N_OBS + c] * ((observation[c] - mean[c]) / std[c]))
-                    .sum()
+                weighted_sum(&w[r * N_OBS..(r + 1) * N_OBS], observation, mean, std)
             })
         }))
     }
@@ -976,8 +978,19 @@ fn touchdown(
     }
 }
 
-/// Liftoff when the base is back at its touchdown height and rising;
-/// touchdown when a shin spring deflects past the threshold.
+/// The larger compression (rad) of the two shin springs: the deflection
+/// toward loading (negative shin angle in the left leg's convention). After
+/// liftoff a spring swings past its rest angle the other way, which is not
+/// a load.
+fn shin_compression(layout: &RobotLayout, sim: &Simulation) -> f64 {
+    (0..2)
+        .map(|leg| -LEG_SIGN[leg] * sim.qpos[layout.legs[leg].qpos[SHIN]])
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Liftoff when the base is back at its touchdown height, rising, and both
+/// shin springs are unloaded; touchdown when a shin spring compresses past
+/// the threshold.
 fn update_phase(
     config: &ControllerConfig,
     legs: &LegKinematics,
@@ -992,7 +1005,8 @@ fn update_phase(
     match sim.phase {
         Phase::Stance => {
             let height = base_in_hop_frame(sim, base)[2];
-            if height >= sim.touchdown_height && base.velocity[2] > 0.0 {
+            let unloaded = shin_compression(layout, sim) < config.touchdown_deflection;
+            if height >= sim.touchdown_height && base.velocity[2] > 0.0 && unloaded {
                 sim.phase = Phase::Flight;
                 sim.phase_start = sim.time;
                 sim.stance_duration = in_phase;
@@ -1004,10 +1018,7 @@ fn update_phase(
             }
         }
         Phase::Flight => {
-            let deflection = (0..2)
-                .map(|leg| sim.qpos[layout.legs[leg].qpos[SHIN]].abs())
-                .fold(0.0, f64::max);
-            if deflection > config.touchdown_deflection {
+            if shin_compression(layout, sim) > config.touchdown_deflection {
                 let feet = feet_world(legs, layout, sim, base);
                 touchdown(config, layout, sim, base, &feet, false);
             }

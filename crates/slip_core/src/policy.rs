@@ -219,18 +219,16 @@ impl SparseLinearPolicy {
     pub fn act(&self, observation: &[f64]) -> Result<Vec<f64>> {
         length("observation", observation.len(), self.n_observations())?;
         finite("observation", observation)?;
-        let normalized = DVector::from_iterator(
-            observation.len(),
-            observation
-                .iter()
-                .zip(
-                    self.observation_mean
-                        .iter()
-                        .zip(self.observation_std.iter()),
-                )
-                .map(|(s, (m, d))| (s - m) / d),
+        let (mean, std) = (
+            self.observation_mean.as_slice(),
+            self.observation_std.as_slice(),
         );
-        Ok((&self.weights * normalized).as_slice().to_vec())
+        Ok((0..self.n_actions())
+            .map(|r| {
+                let row: Vec<f64> = self.weights.row(r).iter().copied().collect();
+                weighted_sum(&row, observation, mean, std)
+            })
+            .collect())
     }
 
     /// The on-disk form.
@@ -303,6 +301,17 @@ impl SparseLinearPolicy {
     }
 }
 
+/// One action: `Σ_c row[c] ((s[c] - mean[c]) / std[c])`, summed in column
+/// order. Every policy evaluation (single, batch, controller) goes through
+/// it, so they agree bit for bit.
+pub fn weighted_sum(row: &[f64], observation: &[f64], mean: &[f64], std: &[f64]) -> f64 {
+    row.iter()
+        .zip(observation)
+        .zip(mean.iter().zip(std))
+        .map(|((w, s), (m, d))| w * ((s - m) / d))
+        .sum()
+}
+
 /// Parses the JSON text of a policy file (not yet validated: see
 /// [`SparseLinearPolicy::from_file`]).
 pub fn parse_policy_file(text: &str) -> Result<PolicyFile> {
@@ -356,12 +365,7 @@ pub fn act_batch(
         .zip(observations.par_chunks(n_observations))
         .for_each(|((action, w), s)| {
             for (a, row) in action.iter_mut().zip(w.chunks(n_observations)) {
-                *a = row
-                    .iter()
-                    .zip(s)
-                    .zip(mean.iter().zip(std))
-                    .map(|((w, s), (m, d))| w * ((s - m) / d))
-                    .sum();
+                *a = weighted_sum(row, s, mean, std);
             }
         });
     Ok(actions)
