@@ -16,6 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from checks import assert_same_bits
 from melp.ars import ARS, RunningStats
 from melp.policy import SparseLinearPolicy
 
@@ -24,16 +25,6 @@ SOME = settings(max_examples=60, deadline=None)
 OBSERVATIONS = ["roll", "pitch", "height", "bias"]
 TARGET = np.array([[1.0, -0.5, 0.0, 0.25], [0.0, 2.0, -1.0, 0.5], [0.5, 0.0, 1.5, -2.0]])
 MASK = np.array([[True, False, True, True], [False, True, True, False], [True, True, False, True]])
-
-
-def bits(a) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
-
-
-def assert_same_bits(a, b, message: str = "") -> None:
-    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    assert a.shape == b.shape, message
-    assert np.array_equal(bits(a), bits(b)), message
 
 
 def make_policy(initial=None, mask=MASK) -> SparseLinearPolicy:

@@ -8,7 +8,6 @@ root). Without it they are skipped; with it they never skip.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import mujoco
@@ -37,31 +36,7 @@ from melp.digit import (
 from melp.digit.figures import LEFT_ARM, LEFT_LEG
 from melp.digit.model import mirrored
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
 N_CONFIGURATIONS = 25
-
-
-def _reference_path() -> Path | None:
-    value = os.environ.get("MELP_REFERENCE_DIGIT")
-    if not value:
-        return None
-    path = Path(value)
-    if path.is_absolute() or path.exists():
-        return path
-    return REPO_ROOT / path  # CI gives it relative to the repository root
-
-
-@pytest.fixture(scope="module")
-def ours() -> mujoco.MjModel:
-    return load_model()
-
-
-@pytest.fixture(scope="module")
-def reference() -> mujoco.MjModel:
-    path = _reference_path()
-    if path is None:
-        pytest.skip("MELP_REFERENCE_DIGIT is not set (path to Agility's digit-v3.xml)")
-    return load_model(path)  # a wrong path fails here: it must not skip
 
 
 @pytest.fixture(scope="module", params=["embedded", "reference"])

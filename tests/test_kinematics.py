@@ -9,9 +9,7 @@ never skip.
 
 from __future__ import annotations
 
-import os
 import time
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -21,7 +19,6 @@ from melp import _core
 from melp.digit import kinematics as kin
 from melp.digit import load_model
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
 SIDES = ("left", "right")
 SIGN = {"left": 1.0, "right": -1.0}
 
@@ -35,29 +32,6 @@ HIP_YAW = 0.15  # rad, the hip yaw is drawn in +-HIP_YAW
 TARGETS_PER_LEG = 60
 ANKLE_SAMPLES_PER_LEG = 100
 NOMINAL_Q = np.array([0.302, -0.03, 0.335, 0.366])  # left standing angles, the IK guess
-
-
-def _reference_path() -> Path | None:
-    value = os.environ.get("MELP_REFERENCE_DIGIT")
-    if not value:
-        return None
-    path = Path(value)
-    if path.is_absolute() or path.exists():
-        return path
-    return REPO_ROOT / path
-
-
-@pytest.fixture(scope="module")
-def ours() -> mujoco.MjModel:
-    return load_model()
-
-
-@pytest.fixture(scope="module")
-def reference() -> mujoco.MjModel:
-    path = _reference_path()
-    if path is None:
-        pytest.skip("MELP_REFERENCE_DIGIT is not set (path to Agility's digit-v3.xml)")
-    return load_model(path)
 
 
 @pytest.fixture(scope="module", params=["embedded", "reference"])

@@ -17,6 +17,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from checks import assert_same_bits
 from melp.policy import SparseLinearPolicy, act_batch
 
 SOME = settings(max_examples=60, deadline=None)
@@ -31,16 +32,6 @@ FILE_KEYS = {
     "observation_mean",
     "observation_std",
 }
-
-
-def bits(a) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
-
-
-def assert_same_bits(a, b, message: str = "") -> None:
-    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    assert a.shape == b.shape, message
-    assert np.array_equal(bits(a), bits(b)), message
 
 
 def _floats(lo: float, hi: float) -> st.SearchStrategy[float]:

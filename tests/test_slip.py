@@ -20,6 +20,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
+from checks import assert_same_bits
 from melp.slip import (
     HopReference,
     SlipParams,
@@ -59,17 +60,6 @@ HOPPER = SlipParams(mass=47.9, leg_length=1.0, stiffness=12_000.0)
 def describe(params: SlipParams, state) -> str:
     """The input of a case, at full precision, to reproduce a failure."""
     return f"params={params!r}, touchdown_state={[float(v) for v in np.ravel(state)]!r}"
-
-
-def bits(a) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
-
-
-def assert_same_bits(a, b, message: str = "") -> None:
-    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    assert a.shape == b.shape, message
-    assert np.array_equal(a, b, equal_nan=True), message
-    assert np.array_equal(bits(a), bits(b)), message
 
 
 def leg_length_of(state) -> float:

@@ -1,0 +1,45 @@
+"""Fixtures shared by the test modules: the two Digit models."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+# isort: off
+import melp  # noqa: F401  (first: it picks the headless GL backend before mujoco loads)
+
+# isort: on
+import mujoco
+import pytest
+
+from melp.digit import load_model
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def reference_path() -> Path | None:
+    """Agility's digit-v3.xml from MELP_REFERENCE_DIGIT (relative paths are
+    taken from the repository root, as CI gives them), or None if unset."""
+    value = os.environ.get("MELP_REFERENCE_DIGIT")
+    if not value:
+        return None
+    path = Path(value)
+    if path.is_absolute() or path.exists():
+        return path
+    return REPO_ROOT / path
+
+
+@pytest.fixture(scope="session")
+def ours() -> mujoco.MjModel:
+    """The embedded Digit model."""
+    return load_model()
+
+
+@pytest.fixture(scope="session")
+def reference() -> mujoco.MjModel:
+    """Agility's model; skips when MELP_REFERENCE_DIGIT is unset (CI sets it,
+    and a wrong path fails here rather than skipping)."""
+    path = reference_path()
+    if path is None:
+        pytest.skip("MELP_REFERENCE_DIGIT is not set (path to Agility's digit-v3.xml)")
+    return load_model(path)
