@@ -43,7 +43,7 @@ from melp.hopping import (
     HopOptions,
     HopWorld,
 )
-from melp.policy import SparseLinearPolicy
+from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 from melp.rollout import BatchRollout
 
 ENV_ID = "melp/DigitHop-v0"
@@ -467,6 +467,24 @@ def test_liftoff_waits_for_the_springs_to_unload(model: mujoco.MjModel) -> None:
         qpos[2] = world.initial_qpos[2] + 0.5 * k * DT
         report = controller.observe(qpos[None], qvel[None])
         assert not report["flight"][0], f"liftoff with loaded springs at step {k}"
+
+
+def test_the_shipped_warm_start_policy_keeps_hopping_on_flat_ground() -> None:
+    # A physical regression test of the whole controller: observation, SLIP
+    # re-planning, stance torques, flight IK and PD, touchdown and liftoff.
+    policy = SparseLinearPolicy.load(DIGIT_WARM_START)
+    env = make(max_seconds=4.0)
+    obs, info = env.reset(seed=0, options={"command": (0.0, 0.0, 0.0)})
+    airborne, flights = False, 0  # flights: both feet off the ground, then landed
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        no_contact = _floor_contacts(env) == 0
+        flights += airborne and not no_contact
+        airborne = no_contact
+        if terminated or truncated:
+            break
+    assert truncated and not terminated, f"fell at t = {info['time']} s"
+    assert flights >= 8 and info["touchdowns"] >= 8, (flights, info["touchdowns"])
 
 
 def test_push_force_acts_on_the_base_only_during_stance() -> None:

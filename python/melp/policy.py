@@ -22,6 +22,15 @@ Rules that matter:
 * Wrong shapes and non-finite values raise ``ValueError`` naming the argument.
 """
 
+from pathlib import Path
+
 from melp._core import SparseLinearPolicy, act_batch
 
-__all__ = ["SparseLinearPolicy", "act_batch"]
+DIGIT_WARM_START = Path(__file__).with_name("policies") / "digit_warm_start.json"
+"""A warm start for ``melp/DigitHop-v0`` with the default controller: 27 entries,
+mirror-parity respecting, designed by hand from sign experiments and refined by
+random search. It hops on flat ground at 0 and 0.1 m/s (the README has the
+figures) and falls within a few seconds at 0.2 m/s: a starting point for ARS,
+as the paper's "sub-optimal policy that is able to hop for a step or two"."""
+
+__all__ = ["DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]
