@@ -6,10 +6,16 @@ Measured in one run, on the same model, number of simulations and threads
 * ``raw``: ``mujoco.batch.Batch.step`` with constant (zero) controls from the
   standing state — the physics alone;
 * ``closed_loop``: :class:`melp.rollout.BatchRollout` — physics plus, every
-  control step, the whole phase controller in one Rust call;
+  control step, the whole phase controller in one Rust call — with the
+  warm-start policy (the robot hops);
 * ``python_env``: the single ``melp/DigitHop-v0`` environment stepped in a
-  Python loop (one simulation);
+  Python loop (one simulation) with the same policy;
 * the peak resident memory of a process that runs a 64-simulation rollout.
+
+The closed loop and raw stepping simulate different motions (hopping against
+collapsing), so their physics costs differ a little; the share of the closed
+loop's time spent outside ``Batch.step`` (controller and Python) is the
+controller's cost on the same motion.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 from melp.rollout import BatchRollout
 
 NSIM = 64
@@ -32,11 +39,10 @@ CONTROL_STEPS = 300  # 0.3 s: every simulation is still running at the end
 REPEATS = 3
 
 
-def standing_policy() -> np.ndarray:
-    """A policy that only sets the SLIP stiffness (1e4 N/m)."""
-    weights = np.zeros((14, 14))
-    weights[13, 13] = 1.0
-    return weights
+def hopping_policy() -> np.ndarray:
+    """The shipped warm start (:data:`melp.policy.DIGIT_WARM_START`): the
+    closed loop and the Python loop hop, as in training."""
+    return SparseLinearPolicy.load(DIGIT_WARM_START).weights
 
 
 def _best(fn) -> float:
@@ -54,9 +60,9 @@ def peak_memory_mib(nsim: int = 64) -> float:
     code = (
         "import resource, numpy as np\n"
         "from melp.rollout import BatchRollout\n"
-        "from melp.bench.rollout import standing_policy\n"
+        "from melp.bench.rollout import hopping_policy\n"
         f"r = BatchRollout(nsim={nsim})\n"
-        f"r.run(np.stack([standing_policy()] * {nsim}), max_steps=100)\n"
+        f"r.run(np.stack([hopping_policy()] * {nsim}), max_steps=100)\n"
         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -68,7 +74,7 @@ def run(nsim: int = NSIM, threads: int | None = None) -> dict:
     rollout = BatchRollout(nsim=nsim, nthread=threads)
     world = rollout.world
     substeps = world.substeps
-    weights = np.stack([standing_policy()] * nsim)
+    weights = np.stack([hopping_policy()] * nsim)
 
     batch = mujoco.batch.Batch(world.model, nsim, threads)
     qpos, qvel = batch.bind("qpos"), batch.bind("qvel")
@@ -79,19 +85,33 @@ def run(nsim: int = NSIM, threads: int | None = None) -> dict:
         for _ in range(CONTROL_STEPS):
             batch.step(nstep=substeps)
 
-    lengths = []
+    lengths, physics = [], [0.0]
+    step_physics = rollout._step
+
+    def timed_step(ids):  # the closed loop's physics, to split its time
+        start = time.perf_counter()
+        unstable = step_physics(ids)
+        physics[0] += time.perf_counter() - start
+        return unstable
+
+    rollout._step = timed_step
 
     def closed_loop():
+        physics[0] = 0.0
+        start = time.perf_counter()
         result = rollout.run(weights, max_steps=CONTROL_STEPS)
         lengths.append(int(result.lengths.sum()))
+        overhead.append(1.0 - physics[0] / (time.perf_counter() - start))
+
+    overhead: list[float] = []
 
     env = gym.make("melp/DigitHop-v0").unwrapped
-    action = standing_policy()[:, 13]
+    policy = SparseLinearPolicy(hopping_policy())
 
     def python_env():
-        env.reset(seed=0)
+        observation, _ = env.reset(seed=0)
         for _ in range(CONTROL_STEPS):
-            env.step(action)
+            observation, *_ = env.step(policy.act(observation))
 
     raw_s = _best(raw)
     closed_s = _best(closed_loop)
@@ -108,6 +128,7 @@ def run(nsim: int = NSIM, threads: int | None = None) -> dict:
         "closed_loop_steps_per_s": closed_steps,
         "python_env_steps_per_s": env_steps,
         "closed_loop_over_raw": closed_steps / raw_steps,
+        "closed_loop_controller_share": min(overhead),
         "closed_loop_over_python_env": closed_steps / env_steps,
         "peak_memory_64_sims_mib": peak_memory_mib(64),
         "this_process_peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
@@ -123,6 +144,7 @@ def table(r: dict) -> str:
             f"  closed-loop batched rollout     {r['closed_loop_steps_per_s']:12,.0f} steps/s",
             f"  single env, Python loop         {r['python_env_steps_per_s']:12,.0f} steps/s",
             f"  closed loop / raw               {r['closed_loop_over_raw']:12.2f}",
+            f"  closed loop time outside physics {r['closed_loop_controller_share']:11.1%}",
             f"  closed loop / Python env        {r['closed_loop_over_python_env']:12.2f} x",
             f"  peak memory, 64 simulations     {r['peak_memory_64_sims_mib']:12.0f} MiB",
         ]
