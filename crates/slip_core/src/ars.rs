@@ -440,7 +440,7 @@ mod tests {
 
     fn policy() -> SparseLinearPolicy {
         let names = |p: &str, n: usize| (0..n).map(|i| format!("{p}{i}")).collect();
-        let mask = DMatrix::from_fn(2, 4, |r, c| c != 3 && (r + c) % 2 == 0 || c == 3);
+        let mask = DMatrix::from_fn(2, 4, |r, c| (r + c) % 2 == 0 || c == 3);
         SparseLinearPolicy::new(DMatrix::zeros(2, 4), mask, names("s", 4), names("a", 2)).unwrap()
     }
 

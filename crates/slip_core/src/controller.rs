@@ -1179,3 +1179,98 @@ fn control_sim(
         apply(layout, sim, ctrl, layout.arm_motors[j], torque);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn velocity_ramp_steps_every_period_up_to_its_maximum() {
+        let schedule = CommandSchedule {
+            initial: Command {
+                heading_velocity: 0.1,
+                ..Command::default()
+            },
+            velocity_step: 0.1,
+            velocity_period: 5.0,
+            velocity_max: 0.3,
+            ..CommandSchedule::default()
+        };
+        let speeds: Vec<f64> = [0.0, 4.99, 5.0, 10.0, 20.0]
+            .iter()
+            .map(|&t| schedule.at(t).heading_velocity)
+            .collect();
+        let expected = [0.1, 0.1, 0.2, 0.3, 0.3];
+        for (s, e) in speeds.iter().zip(expected) {
+            assert!((s - e).abs() < 1e-12, "{speeds:?}");
+        }
+    }
+
+    #[test]
+    fn quasi_static_yaw_is_continuous_and_bounded() {
+        let schedule = CommandSchedule {
+            yaw_amplitude: 0.5,
+            yaw_period: 5.0,
+            seed: 3,
+            ..CommandSchedule::default()
+        };
+        let mut previous = schedule.at(0.0).heading_yaw;
+        for i in 1..=15_000 {
+            let yaw = schedule.at(i as f64 * 1e-3).heading_yaw;
+            assert!(
+                yaw.abs() <= 0.5 && (yaw - previous).abs() < 1e-3,
+                "t = {} ms",
+                i
+            );
+            previous = yaw;
+        }
+    }
+
+    #[test]
+    fn heading_to_base_undoes_the_base_tilt() {
+        let (roll, pitch) = (0.2, -0.3);
+        let v = [0.3, -0.1, -1.0];
+        let b = heading_to_base(roll, pitch, &v);
+        // Back to the heading frame: Ry(pitch) Rx(roll) b.
+        let (sr, cr) = roll.sin_cos();
+        let (sp, cp) = pitch.sin_cos();
+        let u = [b[0], cr * b[1] - sr * b[2], sr * b[1] + cr * b[2]];
+        let w = [cp * u[0] + sp * u[2], u[1], -sp * u[0] + cp * u[2]];
+        for (a, e) in w.iter().zip(v) {
+            assert!((a - e).abs() < 1e-12, "{w:?}");
+        }
+    }
+
+    #[test]
+    fn angles_wrap_into_minus_pi_to_pi() {
+        for (a, e) in [
+            (0.1, 0.1),
+            (7.0, 7.0 - std::f64::consts::TAU),
+            (-4.0, -4.0 + std::f64::consts::TAU),
+        ] {
+            assert!((wrap_angle(a) - e).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn bad_configuration_names_the_field() {
+        let config = ControllerConfig {
+            control_dt: 0.0,
+            ..ControllerConfig::default()
+        };
+        assert!(config
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("control_dt"));
+        let options = EpisodeOptions {
+            torque_limit_scale: 1.5,
+            ..EpisodeOptions::default()
+        };
+        assert!(options
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("torque_limit_scale"));
+    }
+}
