@@ -622,16 +622,7 @@ impl BatchController {
                 value: 0.0,
             });
         }
-        let reference = HopReference {
-            dt: config.reference_dt,
-            samples: vec![[0.0; 7]],
-            liftoff_time: f64::NAN,
-            apex_time: f64::NAN,
-            touchdown_time: f64::NAN,
-            liftoff_state: [f64::NAN; 4],
-            touchdown_state: [f64::NAN; 4],
-            failure: None,
-        };
+        let reference = HopReference::unfinished(config.reference_dt, vec![[0.0; 7]], None);
         let sim = Simulation {
             qpos: vec![0.0; layout.nq],
             qvel: vec![0.0; layout.nv],
@@ -959,15 +950,14 @@ fn touchdown(
                 &StanceOptions::default(),
             )
         });
-    sim.reference = planned.unwrap_or_else(|_| HopReference {
-        dt: config.reference_dt,
-        samples: vec![[0.0, state[0], speed, 0.0, state[2], 0.0, 0.0]],
-        liftoff_time: f64::NAN,
-        apex_time: f64::NAN,
-        touchdown_time: f64::NAN,
-        liftoff_state: [f64::NAN; 4],
-        touchdown_state: [f64::NAN; 4],
-        failure: Some(slip::Failure::IntegrationFailed),
+    // A touchdown the SLIP model cannot start from holds the current state.
+    sim.reference = planned.unwrap_or_else(|_| {
+        let hold = [0.0, state[0], speed, 0.0, state[2], 0.0, 0.0];
+        HopReference::unfinished(
+            config.reference_dt,
+            vec![hold],
+            Some(slip::Failure::IntegrationFailed),
+        )
     });
     if first {
         sim.stance_duration = if sim.reference.liftoff_time.is_finite() {

@@ -524,6 +524,21 @@ pub struct HopReference {
 }
 
 impl HopReference {
+    /// A reference that holds `samples` (at least one row) and reaches none
+    /// of the events: their times and states are NaN.
+    pub fn unfinished(dt: f64, samples: Vec<[f64; 7]>, failure: Option<Failure>) -> Self {
+        Self {
+            dt,
+            samples,
+            liftoff_time: f64::NAN,
+            apex_time: f64::NAN,
+            touchdown_time: f64::NAN,
+            liftoff_state: [f64::NAN; 4],
+            touchdown_state: [f64::NAN; 4],
+            failure,
+        }
+    }
+
     /// The reference row at `t` (s since touchdown), linearly interpolated
     /// between samples and held at the last sample beyond the end.
     pub fn at(&self, t: f64) -> [f64; 7] {
@@ -577,25 +592,11 @@ pub fn hop_reference(
         .iter()
         .map(|(t, y)| reference_row(params, *t, &to_cartesian(y), true))
         .collect();
-    let nan4 = [f64::NAN; 4];
-    let mut reference = HopReference {
-        dt,
-        samples: Vec::new(),
-        liftoff_time: f64::NAN,
-        apex_time: f64::NAN,
-        touchdown_time: f64::NAN,
-        liftoff_state: nan4,
-        touchdown_state: nan4,
-        failure: None,
-    };
     let stance_end = match end {
         Ok(end) => end,
-        Err((failure, _)) => {
-            reference.samples = samples;
-            reference.failure = Some(failure);
-            return Ok(reference);
-        }
+        Err((failure, _)) => return Ok(HopReference::unfinished(dt, samples, Some(failure))),
     };
+    let mut reference = HopReference::unfinished(dt, Vec::new(), None);
     let liftoff = stance_end.liftoff;
     reference.liftoff_time = stance_end.duration;
     reference.liftoff_state = liftoff;
