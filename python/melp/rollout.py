@@ -109,8 +109,7 @@ class BatchRollout:
 
         returns = np.zeros(n)
         lengths = np.zeros(n, dtype=np.int64)
-        running = np.ones(n, dtype=bool)
-        terminated = np.zeros(n, dtype=bool)
+        running = ~report["terminated"]  # the controller's flags are sticky
         seen = [report["observation"]]
         logs = {"observation": [], "reward": [], "flight": [], "base_position": []} if log else None
         for _ in range(steps):
@@ -126,8 +125,7 @@ class BatchRollout:
             returns[running] += report["reward"][running]
             lengths[running] += 1
             seen.append(report["observation"][running])
-            terminated |= running & report["terminated"]
-            running &= ~report["terminated"]
+            running = ~report["terminated"]
             if logs is not None:
                 logs["observation"].append(report["observation"])
                 logs["reward"].append(report["reward"])
@@ -136,7 +134,7 @@ class BatchRollout:
         return RolloutResult(
             returns=returns,
             lengths=lengths,
-            terminated=terminated,
+            terminated=report["terminated"].copy(),
             diverged=report["diverged"].copy(),
             touchdowns=report["touchdowns"].astype(np.int64),
             observations_seen=np.concatenate(seen),
