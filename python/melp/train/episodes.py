@@ -1,0 +1,151 @@
+"""The episodes of one ARS iteration, and the batched rollout that runs them.
+
+    from melp.train.episodes import EpisodeRollout, iteration_episodes
+
+    episodes = iteration_episodes(config, iteration=7)    # 2N + E Episode
+    rollout = EpisodeRollout(config)                      # one mujoco.batch for all
+    result = rollout.run(weights, mean, std, episodes)    # melp.rollout.RolloutResult
+
+Rules that matter:
+
+* Episode ``k`` and ``N + k`` (direction ``k``'s + and − policies) are the same
+  episode: same command, schedule, seed, torque limits and push.
+* The last ``E = eval_episodes`` episodes evaluate the current policy on the
+  same episodes every iteration (heading velocities spread over the training
+  range, no lateral command, no ramp, full torque, no push), so their return
+  compares iterations.
+* Every draw comes from ``numpy.random.default_rng([seed, iteration])``, and
+  every episode draws every value whether its option is on or not: the
+  episodes are a pure function of (seed, iteration, config), which is what
+  makes a resumed run identical.
+* :class:`melp.rollout.BatchRollout` applies one schedule, one torque limit
+  and one push to every simulation; :class:`EpisodeRollout` gives each
+  episode its own by hooking the three per-episode methods of its
+  :class:`melp.hopping.HopWorld` (``schedule``, ``episode_options``, ``push``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from gymnasium.utils import seeding
+
+from melp.hopping import HopWorld
+from melp.rollout import BatchRollout, RolloutResult
+from melp.train.config import TrainConfig
+
+EVAL_STREAM = 2**32  # the evaluation episodes' rng key, outside every iteration's
+
+
+@dataclasses.dataclass(frozen=True)
+class Episode:
+    """One episode: its command, schedule (melp.hopping.SCHEDULES) and perturbations."""
+
+    heading_velocity: float  # m/s
+    lateral_velocity: float  # m/s
+    schedule: str
+    seed: int
+    torque_limit_scale: float  # in (0, 1]
+    push: tuple[float, float, float]  # N, world frame, on the base in every stance
+
+    @property
+    def command(self) -> tuple[float, float, float]:
+        return (self.heading_velocity, self.lateral_velocity, 0.0)
+
+
+def _schedule(ramp: bool, yaw: bool) -> str:
+    """The name in melp.hopping.SCHEDULES of a ramped and/or turning command."""
+    if ramp:
+        return "velocity_ramp_and_yaw" if yaw else "velocity_ramp"
+    return "quasi_static_yaw" if yaw else "constant"
+
+
+def training_episodes(config: TrainConfig, iteration: int) -> list[Episode]:
+    """The ``directions`` training episodes of ``iteration`` (one per direction)."""
+    rng = np.random.default_rng([config.seed, iteration])
+    episodes = []
+    for _ in range(config.directions):
+        vx = rng.uniform(*config.heading_velocity)
+        vy = rng.uniform(*config.lateral_velocity)
+        ramp = rng.random() < config.velocity_ramp_probability
+        seed = int(rng.integers(2**62))
+        torque = 1.0 - (1.0 - config.torque_limit_min) * rng.random()
+        fx = config.push_forward_max * rng.uniform(-1.0, 1.0)
+        fy = config.push_lateral_max * rng.uniform(-1.0, 1.0)
+        episodes.append(Episode(float(vx), float(vy), _schedule(ramp, config.quasi_static_yaw),
+                                seed, float(torque), (float(fx), float(fy), 0.0)))  # fmt: skip
+    return episodes
+
+
+def evaluation_episodes(config: TrainConfig) -> list[Episode]:
+    """The ``eval_episodes`` fixed evaluation episodes (the same every iteration)."""
+    n = config.eval_episodes
+    rng = np.random.default_rng([config.seed, EVAL_STREAM])
+    lo, hi = config.heading_velocity
+    speeds = np.linspace(lo, hi, n) if n > 1 else np.full(n, 0.5 * (lo + hi))
+    schedule = _schedule(False, config.quasi_static_yaw)
+    return [Episode(float(v), 0.0, schedule, int(rng.integers(2**62)), 1.0, (0.0, 0.0, 0.0))
+            for v in speeds]  # fmt: skip
+
+
+def iteration_episodes(config: TrainConfig, iteration: int) -> list[Episode]:
+    """All ``2N + E`` episodes of an iteration: + directions, − directions, evaluation."""
+    train = training_episodes(config, iteration)
+    return train + train + evaluation_episodes(config)
+
+
+class EpisodeRollout:
+    """One :class:`BatchRollout` of ``config.nsim`` simulations, episode by episode."""
+
+    def __init__(self, config: TrainConfig, nsim: int | None = None):
+        self.config = config
+        self.rollout = BatchRollout(
+            nsim=config.nsim if nsim is None else nsim,
+            nthread=config.threads,
+            model_path=config.model_path or None,
+            terrain=config.terrain,
+            slope_deg=config.slope_deg,
+            step_height=config.step_height,
+            obs_noise=config.obs_noise,
+            randomize_scales=config.randomize_scales,
+            max_seconds=config.episode_seconds,
+        )
+        self.world: HopWorld = self.rollout.world
+        self.nsim = self.rollout.nsim
+        self._by_seed: dict[int, Episode] = {}
+        self._push = np.zeros((self.nsim, 3))
+        world, base_options = self.world, self.world.episode_options
+
+        def schedule(command, _schedule_name, seed):
+            return HopWorld.schedule(command, self._by_seed[seed].schedule, seed)
+
+        def episode_options(seed):
+            return {**base_options(seed),
+                    "torque_limit_scale": self._by_seed[seed].torque_limit_scale}  # fmt: skip
+
+        def push(xfrc_applied, in_stance):
+            xfrc_applied[:, world.base_body, :3] = np.where(in_stance[:, None], self._push, 0.0)
+
+        world.schedule, world.episode_options, world.push = schedule, episode_options, push
+
+    def run(
+        self,
+        weights: np.ndarray,
+        mean: np.ndarray | None,
+        std: np.ndarray | None,
+        episodes: list[Episode],
+        max_steps: int | None = None,
+    ) -> RolloutResult:
+        """Runs ``episodes[b]`` with ``weights[b]`` (raw-observation weights, (B, 14, 14))."""
+        if len(episodes) != self.nsim:
+            raise ValueError(f"episodes must have {self.nsim} entries, got {len(episodes)}")
+        seeds = [e.seed for e in episodes]
+        self._by_seed = {}
+        for s, e in zip(seeds, episodes, strict=True):
+            key = self.world.episode_seed(seeding.np_random(s)[0])
+            if self._by_seed.setdefault(key, e) != e:
+                raise ValueError("two different episodes share a seed")
+        self._push[:] = [e.push for e in episodes]
+        return self.rollout.run(weights, mean, std, commands=[e.command for e in episodes],
+                                seeds=seeds, max_steps=max_steps)  # fmt: skip
