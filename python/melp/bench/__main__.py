@@ -1,12 +1,12 @@
-"""Command line of the benchmarks: ``python -m melp.bench {slip,rollout} [--json]``."""
+"""Command line of the benchmarks: ``python -m melp.bench {slip,rollout,train} [--json]``."""
 
 import argparse
 import json
 import sys
 
-from melp.bench import rollout, slip
+from melp.bench import rollout, slip, train
 
-BENCHMARKS = {"slip": slip, "rollout": rollout}
+BENCHMARKS = {"slip": slip, "rollout": rollout, "train": train}
 
 
 def main(argv: list[str] | None = None) -> int:

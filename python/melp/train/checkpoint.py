@@ -164,7 +164,7 @@ class Checkpoint:
         if scale.shape != ars.policy.shape or not np.all(np.isfinite(scale) & (scale > 0)):
             raise ValueError("corrupt checkpoint (scale must be positive, shaped like the policy)")
         ars_config = ars.config
-        expected = {"n_directions": config.directions, "top_directions": config.top,
+        expected = {"n_directions": config.directions, "top_directions": config.top_directions,
                     "seed": config.seed, "version": config.version,
                     "step_size": config.step_size, "noise": config.noise}  # fmt: skip
         for key, value in expected.items():

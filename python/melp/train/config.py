@@ -62,6 +62,7 @@ class TrainConfig:
     lateral_velocity: tuple[float, float]
     velocity_ramp_probability: float
     quasi_static_yaw: bool
+    shared_episodes: bool
     obs_noise: float
     randomize_scales: float
     torque_limit_min: float
@@ -87,7 +88,7 @@ class TrainConfig:
         need(self.iterations >= 1, "iterations", ">= 1")
         need(self.threads >= 0, "threads", ">= 0 (0: one per core)")
         need(self.directions >= 1, "directions", ">= 1")
-        need(1 <= self.top <= self.directions, "top", f"in [1, directions = {self.directions}]")
+        need(0 <= self.top <= self.directions, "top", f"in [0, directions = {self.directions}]")
         need(self.step_size > 0, "step_size", "> 0")
         need(self.noise > 0, "noise", "> 0")
         need(self.version in VERSIONS, "version", f"one of {VERSIONS}")
@@ -135,6 +136,11 @@ class TrainConfig:
         for key, value in self.to_dict().items():
             lines.append(f"{key} = {_toml_value(value)}")
         return "\n".join(lines) + "\n"
+
+    @property
+    def top_directions(self) -> int:
+        """b: ``top``, or every direction when ``top`` is 0."""
+        return self.top or self.directions
 
     @property
     def nsim(self) -> int:

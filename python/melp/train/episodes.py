@@ -9,7 +9,9 @@
 Rules that matter:
 
 * Episode ``k`` and ``N + k`` (direction ``k``'s + and − policies) are the same
-  episode: same command, schedule, seed, torque limits and push.
+  episode: same command, schedule, seed, torque limits and push. With
+  ``shared_episodes`` every direction of an iteration runs the same episode,
+  so ranking directions by max(r+, r−) compares like with like.
 * The last ``E = eval_episodes`` episodes evaluate the current policy on the
   same episodes every iteration (heading velocities spread over the training
   range, no lateral command, no ramp, full torque, no push), so their return
@@ -75,7 +77,7 @@ def training_episodes(config: TrainConfig, iteration: int) -> list[Episode]:
         fy = config.push_lateral_max * rng.uniform(-1.0, 1.0)
         episodes.append(Episode(float(vx), float(vy), _schedule(ramp, config.quasi_static_yaw),
                                 seed, float(torque), (float(fx), float(fy), 0.0)))  # fmt: skip
-    return episodes
+    return [episodes[0]] * config.directions if config.shared_episodes else episodes
 
 
 def evaluation_episodes(config: TrainConfig) -> list[Episode]:

@@ -105,7 +105,7 @@ def initial_checkpoint(config: TrainConfig) -> Checkpoint:
         scale = np.ones_like(w0)
     theta = SparseLinearPolicy(w0 / scale, mask, observation_names=OBSERVATION_NAMES,
                                action_names=ACTION_NAMES)  # fmt: skip
-    ars = ARS(theta, n_directions=config.directions, top_directions=config.top,
+    ars = ARS(theta, n_directions=config.directions, top_directions=config.top_directions,
               step_size=config.step_size, noise=config.noise, version=config.version,
               seed=config.seed, unnormalized=["bias"])  # fmt: skip
     return Checkpoint(config=config, ars=ars, scale=scale, code_version=code_version())
@@ -217,7 +217,8 @@ class Trainer:
     def _write_policies(self) -> None:
         policy_of(self.checkpoint).save(self.run / POLICY)
         if self.checkpoint.best_policy is not None:
-            write_atomic(self.run / BEST_POLICY, self.checkpoint.best_policy)
+            best = SparseLinearPolicy.from_json(self.checkpoint.best_policy)
+            best.save(self.run / BEST_POLICY)
 
     def current_policy(self) -> SparseLinearPolicy:
         return policy_of(self.checkpoint)

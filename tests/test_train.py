@@ -1,0 +1,340 @@
+"""Tests of melp.train: config, masks, episodes, the loop and the command line.
+
+Runs are tiny (2–4 directions, 0.3–2 s episodes) so the suite stays short;
+runs that must be killed or interrupted go through ``python -m melp.train``
+in a subprocess, the rest call the CLI's ``main`` or the Trainer in-process.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from melp._core import ACTION_NAMES, ACTION_PARITY, OBSERVATION_NAMES, OBSERVATION_PARITY
+from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
+from melp.train import Trainer, initial_checkpoint, load_config, policy_of
+from melp.train.__main__ import main
+from melp.train.checkpoint import CHECKPOINT, DIE_IN_CHECKPOINT, PROGRESS, RunDirectory
+from melp.train.config import DEFAULT_CONFIG_PATH, read_toml
+from melp.train.episodes import EpisodeRollout, evaluation_episodes, iteration_episodes
+from melp.train.loop import DIE_AFTER_ROLLOUT, PROGRESS_COLUMNS
+from melp.train.masks import PHYSICAL, trainable_mask
+
+TINY = ["--iterations", "3", "--episode-seconds", "0.3", "--directions", "2", "--top", "1",
+        "--eval-episodes", "1", "--no-tensorboard"]  # fmt: skip
+"""A CLI run of a few seconds: 3 iterations of 5 simulations of 0.3 s."""
+
+
+def tiny_config(**changes):
+    values = {"iterations": 3, "episode_seconds": 0.3, "directions": 2, "top": 1,
+              "eval_episodes": 1, "tensorboard": False}  # fmt: skip
+    return load_config(overrides={**values, **changes})
+
+
+def cli(*args: str, env: dict | None = None, **kwargs) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "melp.train", *args], capture_output=True,
+                          text=True, env={**os.environ, **(env or {})}, **kwargs)  # fmt: skip
+
+
+def snapshot(directory: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(directory)): p.read_bytes()
+            for p in sorted(directory.rglob("*")) if p.is_file()}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def reference_run(tmp_path_factory) -> Path:
+    """An uninterrupted TINY run: the bytes every resumed run must end with."""
+    out = tmp_path_factory.mktemp("reference") / "run"
+    result = cli("--out", str(out), *TINY)
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+# --- config ----------------------------------------------------------------------
+
+
+def test_the_shipped_default_file_documents_every_key_and_loads_as_the_defaults():
+    config = load_config()
+    assert set(read_toml(DEFAULT_CONFIG_PATH)) == set(config.to_dict())
+    text = DEFAULT_CONFIG_PATH.read_text()
+    for key in config.to_dict():
+        line = next(line for line in text.splitlines() if line.startswith(f"{key} "))
+        assert "#" in line, f"{key} has no comment in default.toml"
+
+
+def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
+    config = load_config(overrides={"seed": 7, "noise": 0.125, "heading_velocity": [0.1, 0.3]})
+    path = tmp_path / "c.toml"
+    path.write_text(config.to_toml())
+    assert load_config(path) == config
+
+
+@pytest.mark.parametrize(
+    ("values", "match"),
+    [
+        ({"directons": 8}, "unknown config key"),
+        ({"directions": 0}, "directions must be >= 1"),
+        ({"directions": 4, "top": 5}, "top must be in"),
+        ({"top": -1}, "top must be in"),
+        ({"noise": -0.1}, "noise must be > 0"),
+        ({"noise": float("nan")}, "noise must be finite"),
+        ({"seed": "one"}, "seed must be an integer"),
+        ({"seed": True}, "seed must be an integer"),
+        ({"version": "v3"}, "version must be one of"),
+        ({"mask": "everything"}, "mask must be one of"),
+        ({"heading_velocity": [0.3, 0.1]}, "heading_velocity must be"),
+        ({"heading_velocity": 0.2}, "heading_velocity must be two numbers"),
+        ({"torque_limit_min": 0.0}, "torque_limit_min must be in"),
+        ({"terrain": "lava"}, "terrain must be one of"),
+        ({"initial_policy": "/no/such/policy.json"}, "initial_policy must be"),
+    ],
+)
+def test_bad_config_values_are_value_errors_naming_the_key(values, match):
+    with pytest.raises(ValueError, match=match):
+        load_config(overrides=values)
+
+
+# --- masks and episodes ----------------------------------------------------------
+
+
+def test_the_physical_mask_holds_the_warm_start_and_respects_the_mirror():
+    physical, warm = trainable_mask("physical"), trainable_mask("warm_start")
+    assert warm.sum() == 27 and physical.sum() == 38
+    assert not np.any(warm & ~physical), "every warm-start entry is trainable"
+    assert not np.any(SparseLinearPolicy.load(DIGIT_WARM_START).weights[~physical])
+    parity = np.outer(ACTION_PARITY, OBSERVATION_PARITY)
+    assert np.all(parity[physical] == 1), "an entry would break the left-right mirror"
+    for action, reasons in PHYSICAL.items():
+        assert action in ACTION_NAMES and set(reasons) <= set(OBSERVATION_NAMES)
+        assert all(len(why) > 10 for why in reasons.values())
+
+
+def test_both_signs_of_a_direction_run_the_same_episode_and_evaluation_is_fixed():
+    config = load_config(overrides={"directions": 5, "eval_episodes": 3})
+    episodes = iteration_episodes(config, 4)
+    assert len(episodes) == config.nsim == 13
+    assert episodes[:5] == episodes[5:10]
+    assert len({e.seed for e in episodes[:5]}) == 5
+    assert episodes[10:] == iteration_episodes(config, 9)[10:] == evaluation_episodes(config)
+    assert iteration_episodes(config, 4) == episodes
+    assert iteration_episodes(config, 5)[:5] != episodes[:5]
+    speeds = [e.heading_velocity for e in episodes[10:]]
+    assert speeds == [0.0, 0.1, 0.2]
+    for e in episodes[:5]:
+        assert 0.0 <= e.heading_velocity <= 0.2 and -0.05 <= e.lateral_velocity <= 0.05
+        assert 0.9 <= e.torque_limit_scale <= 1.0 and e.push == (0.0, 0.0, 0.0)
+    shared = iteration_episodes(config.replace(shared_episodes=True), 4)
+    assert len(set(shared[:5])) == 1
+
+
+def test_each_episode_gets_its_own_torque_limit_and_push():
+    config = tiny_config(directions=2, eval_episodes=0, push_forward_max=40.0,
+                         torque_limit_min=0.5)  # fmt: skip
+    episodes = iteration_episodes(config, 0)
+    rollout = EpisodeRollout(config)
+    world = rollout.world
+    seen = []
+    world_options = world.episode_options
+    world.episode_options = lambda seed: seen.append(world_options(seed)) or seen[-1]
+    weights = np.stack([policy_of(initial_checkpoint(config)).weights] * 4)
+    rollout.run(weights, None, None, episodes, max_steps=2)
+    scales = [o["torque_limit_scale"] for o in seen]
+    assert scales == [e.torque_limit_scale for e in episodes] and len(set(scales)) == 2
+    forces = rollout._push[:, 0]
+    np.testing.assert_array_equal(forces, [e.push[0] for e in episodes])
+    assert np.all(np.abs(forces) <= 40.0) and len(set(forces)) == 2
+
+
+# --- the loop --------------------------------------------------------------------
+
+
+def test_the_initial_policy_is_the_warm_start_and_the_search_scale_is_per_entry():
+    checkpoint = initial_checkpoint(tiny_config())
+    warm = SparseLinearPolicy.load(DIGIT_WARM_START).weights
+    np.testing.assert_allclose(policy_of(checkpoint).weights, warm, rtol=1e-15, atol=1e-18)
+    mask = trainable_mask("physical")
+    np.testing.assert_array_equal(checkpoint.scale[mask], np.maximum(np.abs(warm[mask]), 0.05))
+    assert np.all(checkpoint.scale[~mask] == 1.0)
+
+
+def test_a_short_run_improves_the_return_over_the_warm_start(tmp_path):
+    config = load_config(overrides={
+        "iterations": 6, "directions": 4, "top": 2, "noise": 0.05, "step_size": 0.02,
+        "episode_seconds": 2.0, "eval_episodes": 0, "velocity_ramp_probability": 0.0,
+        "obs_noise": 0.0, "randomize_scales": 0.0, "torque_limit_min": 1.0, "tensorboard": False,
+    })  # fmt: skip
+    trainer = Trainer.start(config, tmp_path / "run", ["test"], log=io.StringIO())
+    trainer.train()
+    judge = config.replace(eval_episodes=8)  # 8 fixed episodes over 0..0.2 m/s
+    episodes = evaluation_episodes(judge)
+    before = policy_of(initial_checkpoint(config)).weights
+    after = trainer.current_policy().weights
+    result = EpisodeRollout(judge, nsim=16).run(
+        np.stack([before] * 8 + [after] * 8), None, None, episodes + episodes
+    )
+    warm, trained = result.returns[:8].mean(), result.returns[8:].mean()
+    assert trained > 1.02 * warm, (warm, trained)
+
+
+def test_a_diverged_simulation_counts_as_a_fall_and_training_goes_on(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its instability warnings to MUJOCO_LOG.TXT
+    trainer = Trainer.start(tiny_config(), tmp_path / "run", ["test"], log=io.StringIO())
+    trainer.rollout.rollout.batch.expand("actuator_gear")[1] *= 1e3  # direction 1, + sign
+    row = trainer.iterate()
+    assert row["diverged"] == 1 and row["falls"] >= 1
+    assert RunDirectory.open(tmp_path / "run").load().iteration == 1
+    trainer.iterate()
+    assert trainer.checkpoint.iteration == 2
+
+
+def test_one_and_two_threads_give_the_same_policy_bytes(tmp_path, reference_run):
+    for threads in ("1", "2"):
+        out = tmp_path / f"threads{threads}"
+        result = cli("--out", str(out), *TINY, "--threads", threads)
+        assert result.returncode == 0, result.stderr
+        assert (out / "policy.json").read_bytes() == (reference_run / "policy.json").read_bytes()
+
+
+def test_progress_has_one_row_per_iteration_and_the_split_is_printed(reference_run):
+    lines = (reference_run / PROGRESS).read_text().splitlines()
+    assert lines[0].split(",") == list(PROGRESS_COLUMNS)
+    rows = [dict(zip(PROGRESS_COLUMNS, line.split(","), strict=True)) for line in lines[1:]]
+    assert [int(r["iteration"]) for r in rows] == [0, 1, 2]
+    assert all(float(r["wall_s"]) > 0 and float(r["rollout_s"]) > 0 for r in rows)
+    checkpoint = RunDirectory.open(reference_run).load()
+    assert checkpoint.iteration == 3 and checkpoint.best_policy is not None
+    best = SparseLinearPolicy.load(reference_run / "best_policy.json")
+    assert best.to_json() == SparseLinearPolicy.from_json(checkpoint.best_policy).to_json()
+    assert "melp" in checkpoint.code_version
+
+
+# --- kill, resume, interrupt ---------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "hook",
+    [{DIE_IN_CHECKPOINT: "2"}, {DIE_AFTER_ROLLOUT: "1"}, {DIE_IN_CHECKPOINT: "0"}],
+    ids=["during-checkpoint-write", "after-a-rollout", "during-the-first-checkpoint"],
+)
+def test_a_killed_run_resumes_to_the_same_policy_bytes(tmp_path, reference_run, hook):
+    out = tmp_path / "run"
+    killed = cli("--out", str(out), *TINY, env=hook)
+    assert killed.returncode == -signal.SIGKILL
+    if hook.get(DIE_IN_CHECKPOINT) == "0":  # no checkpoint yet: the run starts over
+        assert main(["--resume", str(out)]) == 2
+        return
+    resumed = cli("--resume", str(out))
+    assert resumed.returncode == 0, resumed.stderr
+    for name in ("policy.json", "best_policy.json", "progress.csv"):
+        mine, theirs = (out / name).read_bytes(), (reference_run / name).read_bytes()
+        if name == "progress.csv":  # timings differ; everything else is the same
+            mine, theirs = (b"\n".join(r.split(b",")[0] for r in t.split(b"\n"))
+                            for t in (mine, theirs))  # fmt: skip
+        assert mine == theirs, name
+    assert not list(out.glob("*.tmp"))
+
+
+def test_ctrl_c_keeps_the_checkpoint_and_the_run_resumes_to_the_same_bytes(tmp_path, reference_run):
+    out = tmp_path / "run"
+    process = subprocess.Popen([sys.executable, "-m", "melp.train", "--out", str(out), *TINY],
+                               stderr=subprocess.PIPE, text=True)  # fmt: skip
+    for line in process.stderr:
+        if line.startswith("it 1/"):
+            process.send_signal(signal.SIGINT)
+            break
+    rest = process.stderr.read()
+    assert process.wait(timeout=60) == 130, rest
+    assert "interrupted" in rest and "Traceback" not in rest
+    assert RunDirectory.open(out).load().iteration >= 1
+    assert cli("--resume", str(out)).returncode == 0
+    assert (out / "policy.json").read_bytes() == (reference_run / "policy.json").read_bytes()
+
+
+def test_resume_can_extend_a_finished_run(tmp_path, reference_run):
+    out = tmp_path / "run"
+    assert cli("--out", str(out), *TINY[:1], "2", *TINY[2:]).returncode == 0  # 2 iterations
+    assert main(["--resume", str(out), "--iterations", "3"]) == 0
+    assert (out / "policy.json").read_bytes() == (reference_run / "policy.json").read_bytes()
+
+
+# --- bad input -------------------------------------------------------------------------
+
+
+def _one_line_exit_2(capsys, argv) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    return err
+
+
+def test_bad_config_files_and_flags_are_one_line_and_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("directons = 8\n")
+    assert "unknown config key" in _one_line_exit_2(capsys, ["--config", str(bad)])
+    bad.write_text("noise = 'high'\n")
+    assert "noise must be a number" in _one_line_exit_2(capsys, ["--config", str(bad)])
+    bad.write_text("noise = [\n")
+    assert "not valid TOML" in _one_line_exit_2(capsys, ["--config", str(bad)])
+    assert "does not exist" in _one_line_exit_2(capsys, ["--config", str(tmp_path / "no")])
+    assert "top must be" in _one_line_exit_2(capsys, ["--out", str(tmp_path / "o"), "--top", "9"])
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(SystemExit) as exit_:
+        main(["--seed", "x"])
+    assert exit_.value.code == 2 and len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_out_never_writes_into_an_existing_run(tmp_path, capsys, reference_run):
+    before = snapshot(reference_run)
+    err = _one_line_exit_2(capsys, ["--out", str(reference_run), *TINY])
+    assert "already holds files" in err
+    assert snapshot(reference_run) == before
+
+
+def test_bad_resume_directories_are_one_line_exit_2_and_change_nothing(
+    tmp_path, capsys, reference_run
+):
+    assert "not a directory" in _one_line_exit_2(capsys, ["--resume", str(tmp_path / "none")])
+    (tmp_path / "empty").mkdir()
+    assert "no checkpoint.json" in _one_line_exit_2(capsys, ["--resume", str(tmp_path / "empty")])
+    run = tmp_path / "run"
+    cases = {
+        "corrupt": lambda text: text[: len(text) // 2],
+        "not-json-object": lambda text: "[1, 2]",
+        "incompatible": lambda text: text.replace('"version": 1', '"version": 99', 1),
+        "inconsistent": lambda text: text.replace('"seed": 0', '"seed": 5', 1),
+    }
+    for name, damage in cases.items():
+        subprocess.run(["cp", "-r", str(reference_run), str(run)], check=True)
+        path = run / CHECKPOINT
+        path.write_text(damage(path.read_text()))
+        before = snapshot(run)
+        err = _one_line_exit_2(capsys, ["--resume", str(run), "--iterations", "5"])
+        assert "checkpoint" in err, (name, err)
+        assert snapshot(run) == before, name
+        subprocess.run(["rm", "-r", str(run)], check=True)
+    err = _one_line_exit_2(capsys, ["--resume", str(reference_run), "--seed", "3"])
+    assert "--seed" in err
+
+
+def test_the_learning_curve_is_drawn_from_progress(tmp_path, reference_run):
+    pytest.importorskip("matplotlib")
+    from melp.train.curve import main as curve
+
+    assert curve([str(reference_run), "--out", str(tmp_path / "c.png")]) == 0
+    assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert curve([str(tmp_path / "nothing")]) == 2
+
+
+def test_a_resumed_checkpoint_reads_what_was_written(tmp_path, reference_run):
+    checkpoint = RunDirectory.open(reference_run).load()
+    data = json.loads((reference_run / CHECKPOINT).read_text())
+    assert data["iteration"] == checkpoint.iteration == 3
+    assert checkpoint.config == load_config(reference_run / "config.toml")
