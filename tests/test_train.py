@@ -338,3 +338,29 @@ def test_a_resumed_checkpoint_reads_what_was_written(tmp_path, reference_run):
     data = json.loads((reference_run / CHECKPOINT).read_text())
     assert data["iteration"] == checkpoint.iteration == 3
     assert checkpoint.config == load_config(reference_run / "config.toml")
+
+
+def test_v2_feeds_the_visited_observations_to_the_normalizer(tmp_path):
+    trainer = Trainer.start(
+        tiny_config(version="v2"), tmp_path / "run", ["test"], log=io.StringIO()
+    )
+    trainer.iterate()
+    assert trainer.checkpoint.ars.stats.count > 100
+    policy = trainer.current_policy()
+    assert np.any(policy.observation_mean != 0.0) and policy.observation_std[-1] == 1.0
+    saved = SparseLinearPolicy.load(tmp_path / "run" / "policy.json")
+    np.testing.assert_array_equal(saved.observation_mean, policy.observation_mean)
+
+
+def test_tensorboard_scalars_are_written_when_tensorboard_is_installed(tmp_path):
+    pytest.importorskip("tensorboard")
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    trainer = Trainer.start(tiny_config(iterations=2, tensorboard=True), tmp_path / "run",
+                            ["test"], log=io.StringIO())  # fmt: skip
+    trainer.train()
+    trainer.scalars.close()
+    events = EventAccumulator(str(tmp_path / "run" / "tensorboard"))
+    events.Reload()
+    assert [e.step for e in events.Scalars("train/eval_return")] == [0, 1]
+    assert "train/falls" in events.Tags()["scalars"]
