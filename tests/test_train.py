@@ -22,7 +22,13 @@ from melp._core import ACTION_NAMES, ACTION_PARITY, OBSERVATION_NAMES, OBSERVATI
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 from melp.train import Trainer, initial_checkpoint, load_config, policy_of
 from melp.train.__main__ import main
-from melp.train.checkpoint import CHECKPOINT, DIE_IN_CHECKPOINT, PROGRESS, RunDirectory
+from melp.train.checkpoint import (
+    CHECKPOINT,
+    DIE_IN_CHECKPOINT,
+    PROGRESS,
+    Checkpoint,
+    RunDirectory,
+)
 from melp.train.config import DEFAULT_CONFIG_PATH, read_toml
 from melp.train.episodes import EpisodeRollout, evaluation_episodes, iteration_episodes
 from melp.train.loop import DIE_AFTER_ROLLOUT, PROGRESS_COLUMNS
@@ -190,7 +196,7 @@ def test_a_diverged_simulation_counts_as_a_fall_and_training_goes_on(tmp_path, m
     trainer.rollout.rollout.batch.expand("actuator_gear")[1] *= 1e3  # direction 1, + sign
     row = trainer.iterate()
     assert row["diverged"] == 1 and row["falls"] >= 1
-    assert RunDirectory.open(tmp_path / "run").load().iteration == 1
+    assert Checkpoint.from_json((tmp_path / "run" / CHECKPOINT).read_text()).iteration == 1
     trainer.iterate()
     assert trainer.checkpoint.iteration == 2
 
@@ -364,3 +370,31 @@ def test_tensorboard_scalars_are_written_when_tensorboard_is_installed(tmp_path)
     events.Reload()
     assert [e.step for e in events.Scalars("train/eval_return")] == [0, 1]
     assert "train/falls" in events.Tags()["scalars"]
+
+
+def test_a_run_in_use_cannot_be_resumed_twice(capsys, reference_run):
+    held = RunDirectory.open(reference_run)
+    before = snapshot(reference_run)
+    assert "in use" in _one_line_exit_2(capsys, ["--resume", str(reference_run)])
+    assert snapshot(reference_run) == before
+    held.close()
+    RunDirectory.open(reference_run).close()
+
+
+def test_with_no_out_a_run_goes_to_runs_timestamp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(TINY[:1] + ["1"] + TINY[2:]) == 0
+    assert main(TINY[:1] + ["1"] + TINY[2:]) == 0  # a second run in the same second
+    runs = sorted((tmp_path / "runs").iterdir())
+    assert len(runs) == 2 and all((r / CHECKPOINT).is_file() for r in runs)
+
+
+def test_an_interrupt_during_the_checkpoint_waits_for_it():
+    from melp.train.loop import deferred_interrupts
+
+    finished = []
+    with pytest.raises(KeyboardInterrupt), deferred_interrupts():
+        os.kill(os.getpid(), signal.SIGINT)
+        finished.append("checkpoint written")
+    assert finished == ["checkpoint written"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

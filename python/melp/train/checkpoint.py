@@ -28,6 +28,8 @@ Rules that matter:
   moment leaves either the old or the new checkpoint.
 * ``policy.json``, ``best_policy.json`` and ``progress.csv`` are derived
   from it and rewritten (progress rows past the checkpoint dropped) on resume.
+* A process holds an exclusive ``flock`` on the directory while it uses it:
+  a second ``--resume`` of a running run is refused.
 * Test hook: with ``MELP_TRAIN_DIE_IN_CHECKPOINT=i`` in the environment the
   process kills itself (SIGKILL) half-way through writing the checkpoint of
   iteration ``i``.
@@ -36,6 +38,7 @@ Rules that matter:
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import json
 import os
 import signal
@@ -178,7 +181,23 @@ class RunDirectory:
     """A run's directory: created fresh, or opened to resume."""
 
     def __init__(self, path: str | Path):
+        """``path``, locked for this process (a ValueError if another holds it)."""
         self.path = Path(path)
+        self._lock = os.open(self.path, os.O_RDONLY)
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(self._lock)
+            self._lock = -1
+            raise ValueError(f"{str(self.path)!r} is in use by another training process") from None
+
+    def close(self) -> None:
+        """Releases the lock (also released when the object is dropped or the process ends)."""
+        if getattr(self, "_lock", -1) >= 0:
+            os.close(self._lock)
+            self._lock = -1
+
+    __del__ = close
 
     @classmethod
     def create(cls, path: str | Path) -> RunDirectory:
