@@ -81,8 +81,9 @@ PROGRESS_COLUMNS = (
     "step_norm",          # norm of the update in the search space
     "rollout_s",          # wall time of the batched rollout (s)
     "update_s",           # wall time of ARS ask + tell (s)
-    "bookkeeping_s",      # wall time of everything else (s)
-    "wall_s",             # wall time of the iteration (s)
+    "bookkeeping_s",      # wall time of everything else up to this row (s)
+    "wall_s",             # wall time of the iteration up to this row (s); the row's and
+                          #   checkpoint's writes count in the split printed at the end
     "sim_seconds_total",  # simulated seconds of every rollout of the run so far
 )  # fmt: skip
 RESUMABLE = ("iterations", "threads", "tensorboard")
@@ -254,20 +255,22 @@ class Trainer:
         report = ars.tell(returns[:n2], observations)  # 4. the update
         told = time.perf_counter()
 
-        timing = {"rollout_s": rolled - prepared, "update_s": (asked - start) + (told - rolled)}
-        self._bookkeeping(i, start, timing, result, returns, report, evaluated)  # 5.
-        row = {**self.last_row, "bookkeeping_s": (prepared - asked) + (time.perf_counter() - told)}
-        row["wall_s"] = row["rollout_s"] + row["update_s"] + row["bookkeeping_s"]
-        for key in self.totals:
-            self.totals[key] += row[key]
+        row = self._record(i, result, returns, report, evaluated)  # 5. bookkeeping
+        row.update(rollout_s=rolled - prepared, update_s=(asked - start) + (told - rolled),
+                   bookkeeping_s=(prepared - asked) + (time.perf_counter() - told))  # fmt: skip
+        row["wall_s"] = time.perf_counter() - start
+        self._commit(row)
+        commit_s = time.perf_counter() - start - row["wall_s"]
+        self.totals["rollout_s"] += row["rollout_s"]
+        self.totals["update_s"] += row["update_s"]
+        self.totals["bookkeeping_s"] += row["bookkeeping_s"] + commit_s
         self.iterations_this_session += 1
-        self._print(row)
+        self._print(row, row["wall_s"] + commit_s)
         return row
 
-    def _bookkeeping(self, i, start, timing, result, returns, report, evaluated) -> None:
-        """Records and commits the iteration; ``self.last_row`` is its progress row, whose
-        ``bookkeeping_s`` and ``wall_s`` stop before the row is written (the end-of-run
-        split counts the writes too)."""
+    def _record(self, i, result, returns, report, evaluated) -> dict[str, float]:
+        """The progress row of iteration ``i`` (timings aside); updates the best
+        policy and the simulated time in the checkpoint."""
         ck, config = self.checkpoint, self.config
         n2, dt = 2 * config.directions, self.control_dt
         ended = result.terminated | result.diverged
@@ -277,7 +280,7 @@ class Trainer:
             ck.best_return, ck.best_iteration = eval_return, i
             ck.best_policy = evaluated.to_json()
         ck.sim_seconds += float(result.lengths.sum()) * dt
-        row = {
+        return {
             "iteration": i,
             "mean_return": report["mean_return"],
             "max_return": report["max_return"],
@@ -291,16 +294,16 @@ class Trainer:
             "reward_std": report["reward_std"],
             "step_norm": report["step_norm"],
             "sim_seconds_total": ck.sim_seconds,
-            **timing,
         }
-        row["bookkeeping_s"] = time.perf_counter() - start - sum(timing.values())
-        row["wall_s"] = time.perf_counter() - start
-        self.last_row = row
+
+    def _commit(self, row: dict[str, float]) -> None:
+        """Writes the iteration: progress row, TensorBoard, checkpoint (the commit
+        point), policies; an interrupt waits until they are written."""
         with deferred_interrupts():
             self._append_progress(row)
-            self.scalars.add(i, row)
-            ck.wall_seconds += time.perf_counter() - start
-            self.run.save(ck)
+            self.scalars.add(row["iteration"], row)
+            self.checkpoint.wall_seconds += row["wall_s"]
+            self.run.save(self.checkpoint)
             self._write_policies()
 
     def _append_progress(self, row: dict[str, float]) -> None:
@@ -314,7 +317,7 @@ class Trainer:
             f.flush()
             os.fsync(f.fileno())
 
-    def _print(self, row: dict[str, float]) -> None:
+    def _print(self, row: dict[str, float], wall_s: float) -> None:
         c = self.config
         done = self.checkpoint.iteration
         per_iteration = sum(self.totals.values()) / max(self.iterations_this_session, 1)
@@ -325,7 +328,7 @@ class Trainer:
             f" | eval {row['eval_return']:.1f}"
             f" (best {row['best_eval_return']:.1f}) | len {row['mean_length_s']:.2f} s"
             f" | falls {row['falls']}/{2 * c.directions} | diverged {row['diverged']}"
-            f" | {row['wall_s']:.1f} s",
+            f" | {wall_s:.1f} s",
             file=self.log, flush=True,
         )  # fmt: skip
 
