@@ -35,15 +35,16 @@ def parser() -> argparse.ArgumentParser:
         prog=PROG,
         description="Train the MELP policy with ARS from the warm start on the embedded Digit "
         f"model. Defaults and every config key: {DEFAULT_CONFIG_PATH}.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--config", metavar="TOML", help="config file (keys of default.toml)")
+    defaults = load_config().to_dict()
+    p.add_argument("--config", metavar="TOML",
+                   help="config file (keys of default.toml); flags override it")  # fmt: skip
     p.add_argument("--out", metavar="DIR",
                    help="new run directory (default: runs/<timestamp>)")  # fmt: skip
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
     for key, kind in OVERRIDES.items():
         p.add_argument(f"--{key.replace('_', '-')}", dest=key, type=kind, default=None,
-                       help=f"config key {key} (default: from the config)")  # fmt: skip
+                       help=f"config key {key} (default.toml: {defaults[key]!r})")  # fmt: skip
     p.add_argument("--no-tensorboard", action="store_true",
                    help="do not write TensorBoard scalars")  # fmt: skip
     return p
