@@ -234,9 +234,7 @@ def test_a_killed_run_resumes_to_the_same_policy_bytes(tmp_path, reference_run, 
     out = tmp_path / "run"
     killed = cli("--out", str(out), *TINY, env=hook)
     assert killed.returncode == -signal.SIGKILL
-    if hook.get(DIE_IN_CHECKPOINT) == "0":  # no checkpoint yet: the run starts over
-        assert main(["--resume", str(out)]) == 2
-        return
+    assert (out / CHECKPOINT).is_file() == (hook.get(DIE_IN_CHECKPOINT) != "0")
     resumed = cli("--resume", str(out))
     assert resumed.returncode == 0, resumed.stderr
     for name in ("policy.json", "best_policy.json", "progress.csv"):

@@ -26,6 +26,8 @@ Rules that matter:
   code version and totals. It is written to a temporary file, fsynced and
   renamed over the old one, then the directory is fsynced; a kill at any
   moment leaves either the old or the new checkpoint.
+* A run killed before its first checkpoint resumes from ``config.toml``
+  (written first, atomically) at iteration 0.
 * ``policy.json``, ``best_policy.json`` and ``progress.csv`` are derived
   from it and rewritten (progress rows past the checkpoint dropped) on resume.
 * A process holds an exclusive ``flock`` on the directory while it uses it:
@@ -220,8 +222,8 @@ class RunDirectory:
         path = Path(path)
         if not path.is_dir():
             raise ValueError(f"--resume {str(path)!r} is not a directory")
-        if not (path / CHECKPOINT).is_file():
-            raise ValueError(f"--resume {str(path)!r} holds no {CHECKPOINT}")
+        if not (path / CHECKPOINT).is_file() and not (path / CONFIG).is_file():
+            raise ValueError(f"--resume {str(path)!r} holds no {CHECKPOINT} (nor {CONFIG})")
         return cls(path)
 
     def __truediv__(self, name: str) -> Path:

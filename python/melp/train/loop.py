@@ -52,6 +52,7 @@ from melp.ars import ARS
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 from melp.train.checkpoint import (
     BEST_POLICY,
+    CHECKPOINT,
     CONFIG,
     POLICY,
     PROGRESS,
@@ -61,7 +62,7 @@ from melp.train.checkpoint import (
     code_version,
     write_atomic,
 )
-from melp.train.config import TrainConfig
+from melp.train.config import TrainConfig, load_config
 from melp.train.episodes import EpisodeRollout, iteration_episodes
 from melp.train.masks import trainable_mask
 from melp.train.scalars import ScalarLog
@@ -184,7 +185,10 @@ class Trainer:
         if bad:
             raise ValueError(f"a resumed run keeps its config; {bad} cannot change")
         run = RunDirectory.open(out)
-        checkpoint = run.load()
+        if (run / CHECKPOINT).is_file():
+            checkpoint = run.load()
+        else:  # killed before its first checkpoint: start it again from its config
+            checkpoint = initial_checkpoint(load_config(run / CONFIG))
         for stale in run.path.glob("*.tmp"):  # a write a kill cut short
             stale.unlink()
         if changes:
@@ -196,6 +200,8 @@ class Trainer:
                   "bit-identical continuation holds only for the same code", file=log)  # fmt: skip
         trainer = cls(run, checkpoint, log)
         with deferred_interrupts():
+            if not (run / CHECKPOINT).is_file():
+                run.save(checkpoint)
             trainer._truncate_progress()
             if changes:
                 write_atomic(run / CONFIG, checkpoint.config.to_toml())
