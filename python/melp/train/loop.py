@@ -9,7 +9,7 @@
 One iteration reads against ARS (Mania et al. 2018, Alg. 2), line by line:
 
 1. ``ask``: sample N directions; the 2N policies ``theta ± nu delta_k``;
-2. map them to weights ``W = s * theta`` (:data:`search scale <Checkpoint.scale>`);
+2. map them to weights ``W = s * theta`` (``Checkpoint.scale``, the search scale);
 3. evaluate all 2N, plus E episodes of the current policy, in ONE batched run;
 4. ``tell``: sort by max(r+, r−), keep the top b, step with the reward std,
    update the normalizer (V2);
