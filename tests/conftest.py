@@ -1,4 +1,6 @@
-"""Fixtures shared by the test modules: the two Digit models."""
+"""Fixtures shared by the test modules: the two Digit models; rendering tests
+skip (saying what to install) on a machine with no OpenGL backend, unless
+MELP_REQUIRE_RENDERING is set (CI sets it, so there they run or fail)."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import mujoco
 import pytest
 
 from melp.digit import load_model
+from melp.rendering import RenderingUnavailable
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,6 +32,18 @@ def reference_path() -> Path | None:
     return REPO_ROOT / path
 
 
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item: pytest.Item):
+    """A test that needs rendering skips, with the reason, where no OpenGL
+    backend loads (see melp.rendering); with MELP_REQUIRE_RENDERING it fails."""
+    try:
+        return (yield)
+    except RenderingUnavailable as error:
+        if os.environ.get("MELP_REQUIRE_RENDERING"):
+            raise
+        pytest.skip(str(error))
+
+
 @pytest.fixture(scope="session")
 def ours() -> mujoco.MjModel:
     """The embedded Digit model."""
@@ -42,4 +57,6 @@ def reference() -> mujoco.MjModel:
     path = reference_path()
     if path is None:
         pytest.skip("MELP_REFERENCE_DIGIT is not set (path to Agility's digit-v3.xml)")
+    if not path.is_file():
+        pytest.fail(f"MELP_REFERENCE_DIGIT names no file: {str(path)!r}", pytrace=False)
     return load_model(path)

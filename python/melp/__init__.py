@@ -15,16 +15,17 @@ Modules:
   the phase controller.
 * :mod:`melp.envs` — ``melp/DigitHop-v0`` (registered here).
 * :mod:`melp.rollout` — batched closed-loop rollouts on ``mujoco.batch``.
+* :mod:`melp.rendering` — the OpenGL backend MuJoCo renders with.
 * :mod:`melp.bench` — benchmarks (``python -m melp.bench slip``).
+
+Command line: ``melp {train,eval,play,bench} ...`` (``python -m melp --help``).
 """
 
-import os
+# Headless rendering: pick a GL backend that loads, before anything imports
+# mujoco (see melp.rendering). Never one that would break `import mujoco`.
+from melp import rendering
 
-# Headless rendering: without a display, MuJoCo renders through OSMesa unless
-# the user chose a backend (this must precede the first import of mujoco).
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "osmesa"
-    os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+rendering.select_backend()
 
 import gymnasium  # noqa: E402
 
@@ -33,4 +34,4 @@ from melp._core import __version__  # noqa: E402
 
 gymnasium.register(id="melp/DigitHop-v0", entry_point="melp.envs.digit_hop:DigitHopEnv")
 
-__all__ = ["__version__", "ars", "policy", "slip"]
+__all__ = ["__version__", "ars", "policy", "rendering", "slip"]

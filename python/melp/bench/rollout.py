@@ -16,6 +16,10 @@ The closed loop and raw stepping simulate different motions (hopping against
 collapsing), so their physics costs differ a little; the share of the closed
 loop's time spent outside ``Batch.step`` (controller and Python) is the
 controller's cost on the same motion.
+
+The loops run interleaved, :data:`REPEATS` times; each figure is the median
+and range over the repeats, each ratio the median and range of the per-repeat
+ratios (:mod:`melp.bench.timing`).
 """
 
 from __future__ import annotations
@@ -31,28 +35,19 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from melp.bench.timing import format_spread, measure, per_repeat_ratio, rates, spread
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 from melp.rollout import BatchRollout
 
 NSIM = 64
 CONTROL_STEPS = 300  # 0.3 s: every simulation is still running at the end
-REPEATS = 3
+REPEATS = 7  # each repeat runs the three loops once: about 5 s on 2 cores
 
 
 def hopping_policy() -> np.ndarray:
     """The shipped warm start (:data:`melp.policy.DIGIT_WARM_START`): the
     closed loop and the Python loop hop, as in training."""
     return SparseLinearPolicy.load(DIGIT_WARM_START).weights
-
-
-def _best(fn) -> float:
-    """Best of :data:`REPEATS` runs (s), the ``timeit`` convention."""
-    times = []
-    for _ in range(REPEATS):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def peak_memory_mib(nsim: int = 64) -> float:
@@ -69,7 +64,10 @@ def peak_memory_mib(nsim: int = 64) -> float:
     return int(out.stdout.split()[-1]) / 1024.0  # ru_maxrss is in KiB on Linux
 
 
-def run(nsim: int = NSIM, threads: int | None = None) -> dict:
+def run(nsim: int = NSIM, threads: int | None = None, repeats: int = REPEATS) -> dict:
+    """Times the three loops interleaved over ``repeats``; every figure is a
+    :func:`melp.bench.timing.spread` (median, min, max over the repeats),
+    ratios taken per repeat."""
     threads = threads or os.cpu_count() or 1
     rollout = BatchRollout(nsim=nsim, nthread=threads)
     world = rollout.world
@@ -85,7 +83,8 @@ def run(nsim: int = NSIM, threads: int | None = None) -> dict:
         for _ in range(CONTROL_STEPS):
             batch.step(nstep=substeps)
 
-    lengths, physics = [], [0.0]
+    lengths: list[int] = []
+    physics = [0.0]
     step_physics = rollout._step
 
     def timed_step(ids):  # the closed loop's physics, to split its time
@@ -95,15 +94,14 @@ def run(nsim: int = NSIM, threads: int | None = None) -> dict:
         return unstable
 
     rollout._step = timed_step
+    outside_physics: list[float] = []
 
     def closed_loop():
         physics[0] = 0.0
         start = time.perf_counter()
         result = rollout.run(weights, max_steps=CONTROL_STEPS)
         lengths.append(int(result.lengths.sum()))
-        overhead.append(1.0 - physics[0] / (time.perf_counter() - start))
-
-    overhead: list[float] = []
+        outside_physics.append(1.0 - physics[0] / (time.perf_counter() - start))
 
     env = gym.make("melp/DigitHop-v0").unwrapped
     policy = SparseLinearPolicy(hopping_policy())
@@ -113,39 +111,48 @@ def run(nsim: int = NSIM, threads: int | None = None) -> dict:
         for _ in range(CONTROL_STEPS):
             observation, *_ = env.step(policy.act(observation))
 
-    raw_s = _best(raw)
-    closed_s = _best(closed_loop)
-    env_s = _best(python_env)
-    raw_steps = nsim * CONTROL_STEPS * substeps / raw_s
-    closed_steps = lengths[-1] * substeps / closed_s
-    env_steps = CONTROL_STEPS * substeps / env_s
+    times = measure(
+        {"raw": raw, "closed_loop": closed_loop, "python_env": python_env}, repeats=repeats
+    )
+    if len(set(lengths)) != 1:
+        raise RuntimeError(f"the closed loop is not deterministic: lengths {lengths}")
+    raw_steps = rates(nsim * CONTROL_STEPS * substeps, times["raw"])
+    closed_steps = rates(lengths[0] * substeps, times["closed_loop"])
+    env_steps = rates(CONTROL_STEPS * substeps, times["python_env"])
     return {
         "nsim": nsim,
         "threads": threads,
         "control_steps": CONTROL_STEPS,
         "substeps": substeps,
-        "raw_steps_per_s": raw_steps,
-        "closed_loop_steps_per_s": closed_steps,
-        "python_env_steps_per_s": env_steps,
-        "closed_loop_over_raw": closed_steps / raw_steps,
-        "closed_loop_controller_share": min(overhead),
-        "closed_loop_over_python_env": closed_steps / env_steps,
+        "repeats": repeats,
+        "raw_steps_per_s": spread(raw_steps),
+        "closed_loop_steps_per_s": spread(closed_steps),
+        "python_env_steps_per_s": spread(env_steps),
+        "closed_loop_over_raw": spread(per_repeat_ratio(closed_steps, raw_steps)),
+        "closed_loop_controller_share": spread(outside_physics[1:]),  # [0]: the warm-up
+        "closed_loop_over_python_env": spread(per_repeat_ratio(closed_steps, env_steps)),
         "peak_memory_64_sims_mib": peak_memory_mib(64),
         "this_process_peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     }
 
 
 def table(r: dict) -> str:
-    return "\n".join(
-        [
-            f"Rollouts: {r['nsim']} simulations, {r['threads']} threads, "
-            f"{r['control_steps']} control steps of {r['substeps']} physics steps",
-            f"  raw Batch.step (constant ctrl)  {r['raw_steps_per_s']:12,.0f} steps/s",
-            f"  closed-loop batched rollout     {r['closed_loop_steps_per_s']:12,.0f} steps/s",
-            f"  single env, Python loop         {r['python_env_steps_per_s']:12,.0f} steps/s",
-            f"  closed loop / raw               {r['closed_loop_over_raw']:12.2f}",
-            f"  closed loop time outside physics {r['closed_loop_controller_share']:11.1%}",
-            f"  closed loop / Python env        {r['closed_loop_over_python_env']:12.2f} x",
-            f"  peak memory, 64 simulations     {r['peak_memory_64_sims_mib']:12.0f} MiB",
-        ]
-    )
+    rows = [  # label, key, format, unit
+        ("raw Batch.step (constant ctrl)", "raw_steps_per_s", "{:,.0f}", "steps/s"),
+        ("closed-loop batched rollout", "closed_loop_steps_per_s", "{:,.0f}", "steps/s"),
+        ("single env, Python loop", "python_env_steps_per_s", "{:,.0f}", "steps/s"),
+        ("closed loop / raw", "closed_loop_over_raw", "{:.2f}", ""),
+        ("closed loop time outside physics", "closed_loop_controller_share", "{:.1%}", ""),
+        ("closed loop / Python env", "closed_loop_over_python_env", "{:.2f}", "x"),
+    ]
+    lines = [
+        f"Rollouts: {r['nsim']} simulations, {r['threads']} threads, "
+        f"{r['control_steps']} control steps of {r['substeps']} physics steps; "
+        f"median (min–max) of {r['repeats']} interleaved repeats"
+    ]
+    lines += [
+        f"  {label:<33} {format_spread(r[key], fmt)} {unit}".rstrip()
+        for label, key, fmt, unit in rows
+    ]
+    lines.append(f"  {'peak memory, 64 simulations':<33} {r['peak_memory_64_sims_mib']:.0f} MiB")
+    return "\n".join(lines)

@@ -7,13 +7,17 @@ Measured in one run, on the same inputs:
   the same terminal liftoff event, on the same polar dynamics;
 * a batch of 10,000 stance phases with ``melp.slip.stance_batch`` on one
   thread and on all threads.
+
+The cases run interleaved, :data:`melp.bench.timing.REPEATS` times; each
+figure is the median and range over the repeats, each ratio (speedup, batch
+scaling) the median and range of the per-repeat ratios.
 """
 
 import os
-import time
 
 import numpy as np
 
+from melp.bench.timing import REPEATS, format_spread, measure, per_repeat_ratio, spread
 from melp.slip import SlipParams, stance, stance_batch
 
 RTOL, ATOL = 1e-10, 1e-12
@@ -63,59 +67,61 @@ def scipy_stance(params: SlipParams, state: np.ndarray, rtol: float, atol: float
     )
 
 
-def best_time(fn, repeats: int, number: int) -> float:
-    """Best over ``repeats`` of the mean time (s) of ``number`` calls (the
-    ``timeit`` convention: the other runs were slowed by something else)."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(number):
-            fn()
-        times.append((time.perf_counter() - start) / number)
-    return min(times)
-
-
-def run() -> dict:
+def run(repeats: int = REPEATS) -> dict:
+    """Times the cases interleaved over ``repeats``; every figure is a
+    :func:`melp.bench.timing.spread` (median, min, max over the repeats),
+    ratios taken per repeat."""
     state = touchdown_state(-0.2, 1.0, 0.5)
     rust_liftoff = stance(PARAMS, state, rtol=RTOL, atol=ATOL).liftoff
     scipy_liftoff = scipy_stance(PARAMS, state, RTOL, ATOL)
-    rust_s = best_time(lambda: stance(PARAMS, state, rtol=RTOL, atol=ATOL), 7, 2000)
-    scipy_s = best_time(lambda: scipy_stance(PARAMS, state, RTOL, ATOL), 5, 10)
 
     rng = np.random.default_rng(0)
     angles = rng.uniform(-0.35, 0.05, BATCH)
     speeds, sinks = rng.uniform(0.2, 1.5, BATCH), rng.uniform(0.2, 1.0, BATCH)
     batch = touchdown_state(angles, speeds, sinks).T
     threads = os.cpu_count() or 1
-    one = best_time(lambda: stance_batch(PARAMS, batch, rtol=RTOL, atol=ATOL, threads=1), 7, 1)
-    many = best_time(
-        lambda: stance_batch(PARAMS, batch, rtol=RTOL, atol=ATOL, threads=threads), 7, 1
+    times = measure(
+        {
+            "rust": lambda: stance(PARAMS, state, rtol=RTOL, atol=ATOL),
+            "scipy": lambda: scipy_stance(PARAMS, state, RTOL, ATOL),
+            "one": lambda: stance_batch(PARAMS, batch, rtol=RTOL, atol=ATOL, threads=1),
+            "many": lambda: stance_batch(PARAMS, batch, rtol=RTOL, atol=ATOL, threads=threads),
+        },
+        repeats=repeats,
+        number={"rust": 2000, "scipy": 10},
     )
     return {
         "rtol": RTOL,
         "atol": ATOL,
-        "rust_stance_s": rust_s,
-        "scipy_stance_s": scipy_s,
-        "speedup_vs_scipy": scipy_s / rust_s,
+        "repeats": repeats,
+        "rust_stance_s": spread(times["rust"]),
+        "scipy_stance_s": spread(times["scipy"]),
+        "speedup_vs_scipy": spread(per_repeat_ratio(times["scipy"], times["rust"])),
         "liftoff_max_abs_difference": float(np.max(np.abs(rust_liftoff - scipy_liftoff))),
         "batch_size": BATCH,
-        "batch_1thread_s": one,
-        "batch_all_threads_s": many,
+        "batch_1thread_s": spread(times["one"]),
+        "batch_all_threads_s": spread(times["many"]),
         "threads": threads,
-        "batch_scaling": one / many,
+        "batch_scaling": spread(per_repeat_ratio(times["one"], times["many"])),
     }
 
 
 def table(r: dict) -> str:
-    return "\n".join(
-        [
-            f"SLIP stance (rtol {r['rtol']:g}, atol {r['atol']:g})",
-            f"  one stance, melp (Rust)      {r['rust_stance_s'] * 1e6:10.1f} us",
-            f"  one stance, scipy DOP853     {r['scipy_stance_s'] * 1e6:10.1f} us",
-            f"  speedup vs scipy             {r['speedup_vs_scipy']:10.0f} x",
-            f"  liftoff |melp - scipy| max   {r['liftoff_max_abs_difference']:10.2e}",
-            f"  batch of {r['batch_size']}, 1 thread   {r['batch_1thread_s'] * 1e3:10.1f} ms",
-            f"  batch, {r['threads']} threads           {r['batch_all_threads_s'] * 1e3:10.1f} ms",
-            f"  batch scaling                {r['batch_scaling']:10.2f} x",
-        ]
-    )
+    rows = [  # label, key, format, scale, unit
+        ("one stance, melp (Rust)", "rust_stance_s", "{:.1f}", 1e6, "us"),
+        ("one stance, scipy DOP853", "scipy_stance_s", "{:.0f}", 1e6, "us"),
+        ("speedup vs scipy", "speedup_vs_scipy", "{:.0f}", 1.0, "x"),
+        (f"batch of {r['batch_size']}, 1 thread", "batch_1thread_s", "{:.1f}", 1e3, "ms"),
+        (f"batch, {r['threads']} threads", "batch_all_threads_s", "{:.1f}", 1e3, "ms"),
+        ("batch scaling", "batch_scaling", "{:.2f}", 1.0, "x"),
+    ]
+    lines = [
+        f"SLIP stance (rtol {r['rtol']:g}, atol {r['atol']:g}): "
+        f"median (min–max) of {r['repeats']} interleaved repeats"
+    ]
+    lines += [
+        f"  {label:<28} {format_spread(r[key], fmt, scale)} {unit}"
+        for label, key, fmt, scale, unit in rows
+    ]
+    lines.insert(4, f"  {'liftoff |melp - scipy| max':<28} {r['liftoff_max_abs_difference']:.2e}")
+    return "\n".join(lines)

@@ -9,6 +9,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from melp import rendering
 from melp._core import ACTION_NAMES, OBSERVATION_NAMES
 from melp.hopping import SCHEDULES, HopOptions, HopWorld, instabilities
 
@@ -222,6 +223,7 @@ class DigitHopEnv(gym.Env):
             self._viewer.sync()
             return None
         if self._renderer is None:
+            rendering.require_backend()  # a clear error naming what to install
             self._renderer = mujoco.Renderer(self.model, self.height, self.width)
             # Free the GL context at exit, before Python tears OpenGL down.
             self._close_renderer = weakref.finalize(self, self._renderer.close)
