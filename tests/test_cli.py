@@ -36,7 +36,7 @@ def test_melp_bench_runs_the_benchmark_as_python_m_does() -> None:
 
 @pytest.mark.parametrize(
     "argv",
-    [["nosuch"], ["missing"], ["bench", "nosuch"], ["bench", "slip", "--repeats", "0"]],
+    [[], ["nosuch"], ["missing"], ["bench", "nosuch"], ["bench", "slip", "--repeats", "0"]],
 )
 def test_a_user_error_is_one_line_and_exit_code_2(monkeypatch, capsys, argv) -> None:
     # "missing": a known command whose module is not installed (a command of a later version)
@@ -45,6 +45,25 @@ def test_a_user_error_is_one_line_and_exit_code_2(monkeypatch, capsys, argv) -> 
     captured = capsys.readouterr()
     assert captured.err.count("\n") == 1 and "error" in captured.err, captured.err
     assert "Traceback" not in captured.err
+
+
+def test_a_command_plugs_in_as_a_module_or_a_package_with_main(
+    monkeypatch, capsys, tmp_path
+) -> None:
+    import melp
+
+    (tmp_path / "plain.py").write_text(
+        "import sys\nif __name__ == '__main__':\n    print(sys.argv[1:])\n    sys.exit(4)\n"
+    )
+    (tmp_path / "package").mkdir()
+    (tmp_path / "package" / "__init__.py").write_text("def main(argv):\n    print(argv)\n")
+    monkeypatch.setattr(melp, "__path__", [*melp.__path__, str(tmp_path)])
+    monkeypatch.setitem(cli.COMMANDS, "plain", "a module run as __main__")
+    monkeypatch.setitem(cli.COMMANDS, "package", "a package with main(argv)")
+    assert cli.main(["plain", "--flag", "x"]) == 4
+    assert capsys.readouterr().out == "['--flag', 'x']\n"
+    assert cli.main(["package", "--flag"]) == 0
+    assert capsys.readouterr().out == "['--flag']\n"
 
 
 def test_measure_interleaves_the_cases_and_counts_calls() -> None:

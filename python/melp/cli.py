@@ -8,8 +8,9 @@ Rules that matter:
 
 * A command is the module ``melp.<command>`` (a package runs its
   ``__main__``); :func:`main` runs it with :func:`runpy.run_module` exactly as
-  ``python -m`` would, with ``sys.argv[0]`` set to ``"melp <command>"``. A new
-  command needs only its module and a line in :data:`COMMANDS`.
+  ``python -m`` would (``sys.argv`` is the module's path and the rest of the
+  arguments; a package without ``__main__`` is run as ``main(argv)``). A new command needs
+  only its module and a line in :data:`COMMANDS`.
 * A command whose module is not installed is one line on stderr and exit
   code 2, as is an unknown command. Errors inside a command are its own.
 * :class:`ArgumentParser` is ``argparse`` with a user error as one line on
@@ -41,8 +42,21 @@ class ArgumentParser(argparse.ArgumentParser):
 
 
 def installed(command: str) -> bool:
-    """Whether ``melp.<command>`` can be imported (without importing it)."""
+    """Whether ``melp.<command>`` exists (found without importing it)."""
     return importlib.util.find_spec(f"melp.{command}") is not None
+
+
+def _run(command: str, args: list[str]) -> None:
+    """Runs ``melp.<command>`` as ``python -m`` would; a package without a
+    ``__main__`` module is run through its ``main(argv)``."""
+    name = f"melp.{command}"
+    is_package = importlib.util.find_spec(name).submodule_search_locations is not None
+    if is_package and importlib.util.find_spec(f"{name}.__main__") is None:
+        main = getattr(importlib.import_module(name), "main", None)
+        if main is None:
+            raise SystemExit(f"melp: error: {name} has neither __main__ nor main()")
+        raise SystemExit(main(args))
+    runpy.run_module(name, run_name="__main__", alter_sys=True)
 
 
 def _usage() -> str:
@@ -57,9 +71,12 @@ def _usage() -> str:
 def main(argv: list[str] | None = None) -> int:
     """Runs ``melp <command> [args...]``; returns the exit code."""
     args = sys.argv[1:] if argv is None else list(argv)
-    if not args or args[0] in ("-h", "--help"):
+    if args[:1] in (["-h"], ["--help"]):
         print(_usage())
         return 0
+    if not args:
+        print(f"melp: error: give a command: {', '.join(COMMANDS)} (see --help)", file=sys.stderr)
+        return 2
     command, rest = args[0], args[1:]
     if command not in COMMANDS:
         print(
@@ -75,15 +92,15 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     saved_argv = sys.argv
-    sys.argv = [f"melp {command}", *rest]
+    sys.argv = [f"melp {command}", *rest]  # runpy replaces [0] with the module's path
     try:
-        runpy.run_module(f"melp.{command}", run_name="__main__", alter_sys=True)
+        _run(command, rest)
     except SystemExit as exit_:
         code = exit_.code
         if code is None or isinstance(code, int):
             return code or 0
         print(code, file=sys.stderr)  # sys.exit("message")
-        return 1
+        return 2 if str(code).startswith("melp: error:") else 1
     finally:
         sys.argv = saved_argv
     return 0
