@@ -99,15 +99,29 @@ def test_select_backend_picks_one_whose_libraries_load(
     for name, value in environment.items():
         monkeypatch.setenv(name, value)
     monkeypatch.setattr(rendering, "BACKEND", rendering.BACKEND)  # restored afterwards
+    monkeypatch.setattr(rendering, "_WHY_NONE", rendering._WHY_NONE)
+    monkeypatch.delitem(sys.modules, "mujoco")  # as before the first import of mujoco
     monkeypatch.setattr(rendering, "library_loads", lambda name: name in loadable)
     assert rendering.select_backend() == chosen
     if not environment:
         assert os.environ.get("MUJOCO_GL") == chosen
     if chosen is None:
-        with pytest.raises(rendering.RenderingUnavailable, match="apt-get install"):
+        with pytest.raises(rendering.RenderingUnavailable, match="apt-get install|MUJOCO_GL="):
             rendering.require_backend()
     else:
         assert rendering.require_backend() == chosen
+
+
+def test_mujoco_imported_first_without_a_display_is_explained() -> None:
+    done = run_bare(
+        "import mujoco, melp\n"
+        "try:\n"
+        "    melp.rendering.require_backend()\n"
+        "except melp.rendering.RenderingUnavailable as error:\n"
+        "    print(error)\n"
+    )
+    assert done.returncode == 0, done.stderr
+    assert "mujoco was imported before melp" in done.stdout, done.stdout
 
 
 def test_a_missing_library_does_not_load() -> None:

@@ -11,6 +11,8 @@ Rules that matter:
   :func:`select_backend` runs when ``melp`` is imported and only helps if that
   comes first. A ``MUJOCO_GL`` set by the user is kept as it is.
 * With a display (``DISPLAY`` set) nothing is chosen: MuJoCo uses GLFW.
+  Nor if mujoco was imported first; then, without a display, rendering
+  raises :class:`RenderingUnavailable` saying so.
 * Without a display, a backend is chosen only if its libraries load
   (``ctypes.util.find_library`` then ``ctypes.CDLL``, without importing
   mujoco): EGL (``libEGL`` and ``libOpenGL``/``libGL``) first, then OSMesa
@@ -25,6 +27,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import os
+import sys
 
 #: Headless backends in order of preference: (MUJOCO_GL value, library
 #: alternatives that must each load, Debian packages that provide them).
@@ -42,6 +45,7 @@ INSTALL_HINT = (
 #: The backend in use: the user's ``MUJOCO_GL``, the one chosen by
 #: :func:`select_backend`, "glfw" with a display, or None (no rendering).
 BACKEND: str | None = None
+_WHY_NONE = INSTALL_HINT
 
 
 class RenderingUnavailable(RuntimeError):
@@ -70,26 +74,35 @@ def loadable_headless_backend() -> str | None:
 
 def select_backend() -> str | None:
     """Sets ``MUJOCO_GL`` (and ``PYOPENGL_PLATFORM``) to a headless backend that
-    loads, unless the user chose one or a display exists; returns
-    :data:`BACKEND`. Call before the first ``import mujoco``."""
-    global BACKEND
+    loads, unless the user chose one, a display exists, or mujoco is already
+    imported (too late to choose); returns :data:`BACKEND`."""
+    global BACKEND, _WHY_NONE
+    display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
     if os.environ.get("MUJOCO_GL"):
         BACKEND = os.environ["MUJOCO_GL"].lower().strip()
-    elif os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        _WHY_NONE = f"MUJOCO_GL={BACKEND!r} turns rendering off"
+    elif display:
         BACKEND = "glfw"
+    elif "mujoco" in sys.modules:
+        BACKEND = None  # MuJoCo chose GLFW, which needs a display
+        _WHY_NONE = (
+            "mujoco was imported before melp, with no display and MUJOCO_GL unset: "
+            "import melp first, or set MUJOCO_GL=egl (or osmesa) before importing mujoco"
+        )
     else:
         BACKEND = loadable_headless_backend()
         if BACKEND is not None:
             os.environ["MUJOCO_GL"] = BACKEND
             os.environ.setdefault("PYOPENGL_PLATFORM", BACKEND)
+        _WHY_NONE = INSTALL_HINT
     if BACKEND in ("disable", "disabled", "off", "false", "0"):
         BACKEND = None
     return BACKEND
 
 
 def require_backend() -> str:
-    """The backend in use; raises :class:`RenderingUnavailable` (with what to
-    install) when there is none."""
+    """The backend in use; raises :class:`RenderingUnavailable` (saying what to
+    install or change) when there is none."""
     if BACKEND is None:
-        raise RenderingUnavailable(f"no OpenGL backend for MuJoCo: {INSTALL_HINT}")
+        raise RenderingUnavailable(f"no OpenGL backend for MuJoCo: {_WHY_NONE}")
     return BACKEND
