@@ -9,6 +9,7 @@ finds nothing (no libEGL, no libOSMesa, no libGL), without a display or
 
 from __future__ import annotations
 
+import ctypes.util
 import os
 import subprocess
 import sys
@@ -124,6 +125,9 @@ def test_mujoco_imported_first_without_a_display_is_explained() -> None:
     assert "mujoco was imported before melp" in done.stdout, done.stdout
 
 
-def test_a_missing_library_does_not_load() -> None:
-    assert not rendering.library_loads("melp-no-such-library")
+def test_a_library_loads_only_if_found_and_loadable(monkeypatch: pytest.MonkeyPatch) -> None:
+    found = {"c": ctypes.util.find_library("c") or "libc.so.6", "EGL": "/no/such/libEGL.so.1"}
+    monkeypatch.setattr(ctypes.util, "find_library", found.get)
     assert rendering.library_loads("c")
+    assert not rendering.library_loads("EGL")  # found, but it does not load
+    assert not rendering.library_loads("OSMesa")  # not found

@@ -38,8 +38,8 @@ HEADLESS_BACKENDS: tuple[tuple[str, tuple[tuple[str, ...], ...], str], ...] = (
 
 INSTALL_HINT = (
     "headless rendering needs EGL or OSMesa: on Debian/Ubuntu "
-    "`apt-get install libegl1 libgl1` (or `apt-get install libosmesa6`), "
-    "or set MUJOCO_GL before the first `import mujoco`"
+    + " or ".join(f"`apt-get install {packages}`" for *_, packages in HEADLESS_BACKENDS)
+    + ", or set MUJOCO_GL before the first `import mujoco`"
 )
 
 #: The backend in use: the user's ``MUJOCO_GL``, the one chosen by
