@@ -4,7 +4,9 @@ Each block runs alone in a fresh interpreter (``python -c``) in an empty
 directory, with a timeout: :data:`TIMEOUT_S`, or three times the duration a
 block states in a comment such as ``# takes about 40 s`` / ``# about 2 min``
 (whichever is longer); such a block (over 10 s) is marked slow. New README
-sections are picked up automatically. ```bash blocks are commands for the
+sections are picked up automatically. A block that renders skips, with the
+reason, where no OpenGL backend loads (as the rendering tests do; not under
+MELP_REQUIRE_RENDERING, which CI sets). ```bash blocks are commands for the
 reader (some are long jobs) and are not run here.
 """
 
@@ -38,6 +40,17 @@ def stated_seconds(code: str) -> float | None:
     return float(match.group(1)) * (60.0 if match.group(2) == "min" else 1.0)
 
 
+def rendering_skip_reason(stderr: str) -> str | None:
+    """Why a block that failed for want of an OpenGL backend is skipped (its
+    last stderr line, saying what to install), or None; never under
+    MELP_REQUIRE_RENDERING (as the rendering tests in conftest.py)."""
+    if "melp.rendering.RenderingUnavailable" not in stderr:
+        return None
+    if os.environ.get("MELP_REQUIRE_RENDERING"):
+        return None
+    return stderr.strip().splitlines()[-1]
+
+
 def _params() -> list:
     params = []
     for line, code in python_blocks(README.read_text(encoding="utf-8")):
@@ -58,6 +71,15 @@ def test_block_extraction_finds_code_and_its_line() -> None:
     assert stated_seconds("y = 2\n") is None
 
 
+def test_a_block_that_cannot_render_skips_only_where_rendering_is_optional(monkeypatch) -> None:
+    stderr = "Traceback ...\nmelp.rendering.RenderingUnavailable: no OpenGL backend: apt-get ...\n"
+    monkeypatch.delenv("MELP_REQUIRE_RENDERING", raising=False)
+    assert rendering_skip_reason(stderr).endswith("apt-get ...")
+    assert rendering_skip_reason("Traceback ...\nValueError: x\n") is None
+    monkeypatch.setenv("MELP_REQUIRE_RENDERING", "1")
+    assert rendering_skip_reason(stderr) is None
+
+
 @pytest.mark.parametrize(("code", "seconds"), _params())
 def test_readme_python_block_runs_as_written(code: str, seconds: float | None, tmp_path) -> None:
     timeout = max(TIMEOUT_S, 3.0 * seconds) if seconds else TIMEOUT_S
@@ -72,4 +94,7 @@ def test_readme_python_block_runs_as_written(code: str, seconds: float | None, t
         )
     except subprocess.TimeoutExpired:
         pytest.fail(f"the block ran past {timeout:.0f} s:\n{code}")
+    reason = rendering_skip_reason(done.stderr)
+    if reason is not None:
+        pytest.skip(reason)
     assert done.returncode == 0, f"{code}\n--- stderr ---\n{done.stderr[-4000:]}"
