@@ -44,10 +44,10 @@ def _one_training(root: Path, repeat: int, threads: int) -> dict[str, float]:
     return dict(trainer.totals)
 
 
-def run(threads: int = 0) -> dict:
-    repeats = []
+def run(repeats: int = REPEATS, threads: int = 0) -> dict:
+    n_repeats, repeats = repeats, []
     with tempfile.TemporaryDirectory() as tmp:
-        for r in range(REPEATS):
+        for r in range(n_repeats):
             repeats.append(_one_training(Path(tmp), r, threads))
     shares = [(t["update_s"] + t["bookkeeping_s"]) / sum(t.values()) for t in repeats]
 
@@ -59,7 +59,7 @@ def run(threads: int = 0) -> dict:
         "eval_episodes": EVAL_EPISODES,
         "episode_seconds": EPISODE_SECONDS,
         "iterations": ITERATIONS,
-        "repeats": REPEATS,
+        "repeats": n_repeats,
         "overhead_share": shares,
         "overhead_share_median": statistics.median(shares),
         "rollout_ms": per_iteration_ms("rollout_s"),
