@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from melp._core import BatchController
-from melp.digit import BASE_BODY, build_spec, standing_state
+from melp.digit import BASE_BODY, FLOOR_GEOM, build_spec, standing_state
 from melp.digit.controller import controller_config, make_controller
 from melp.digit.terrain import TERRAINS, apply_terrain
 
@@ -72,6 +72,15 @@ class HopOptions:
     max_seconds: float = 15.0
     terrain_seed: int = 0
     controller: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    # Transfer perturbations (melp.eval's transfer rows); the defaults change nothing.
+    timestep: float | None = None
+    """Physics timestep (s); None: the model's (0.5 ms). Must divide the control step."""
+    mass_scale: float = 1.0
+    """Every body's mass and inertia × this; the controller keeps the nominal model."""
+    floor_friction: float | None = None
+    """Sliding friction of the floor (and terrain); None: the model's (0.7)."""
+    actuation_delay: float = 0.0
+    """Delay (s) from the controller's output to the motors; a multiple of the control step."""
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> HopOptions:
@@ -106,6 +115,39 @@ class HopOptions:
         if self.max_seconds <= 0.0:
             raise ValueError(f"max_seconds must be > 0, got {self.max_seconds}")
         set_(self, "controller", controller_config(self.controller))
+        _check_transfer(self)
+
+
+def _check_transfer(o: HopOptions) -> None:
+    """Checks the transfer perturbations of ``o`` (ValueError naming the option)."""
+    for name in ("timestep", "mass_scale", "floor_friction", "actuation_delay"):
+        value = getattr(o, name)
+        if value is None and name in ("timestep", "floor_friction"):
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):  # fmt: skip
+            raise ValueError(f"{name} must be a finite number, got {value!r}")
+        if name == "actuation_delay" and value < 0.0:
+            raise ValueError(f"actuation_delay must be >= 0 s, got {value}")
+        if name != "actuation_delay" and value <= 0.0:
+            raise ValueError(f"{name} must be > 0, got {value}")
+
+
+def apply_transfer(spec: mujoco.MjSpec, o: HopOptions) -> mujoco.MjSpec:
+    """Edits the physics perturbations of ``o`` into ``spec`` (before the terrain,
+    which copies the floor's friction); returns ``spec``."""
+    if o.timestep is not None:
+        spec.option.timestep = o.timestep
+    if o.mass_scale != 1.0:
+        for body in spec.bodies[1:]:  # not the world
+            body.mass *= o.mass_scale
+            body.fullinertia = [v * o.mass_scale for v in body.fullinertia]
+            body.inertia = [v * o.mass_scale for v in body.inertia]
+    if o.floor_friction is not None:
+        for geom in spec.geoms:
+            if geom.name == FLOOR_GEOM:
+                geom.friction = (o.floor_friction, *geom.friction[1:])
+    return spec
 
 
 def instabilities(data: mujoco.MjData) -> int:
@@ -119,9 +161,13 @@ class HopWorld:
     def __init__(self, options: HopOptions):
         self.options = options
         spec = build_spec(options.model_path)
+        apply_transfer(spec, options)
         apply_terrain(spec, options.terrain, options.slope_deg, options.step_height,
                       options.terrain_seed)  # fmt: skip
         self.model: mujoco.MjModel = spec.compile()
+        # The controller is built for the nominal robot, whatever the transfer row.
+        self._controller_model = self.model if options.mass_scale == 1.0 else \
+            HopWorld(dataclasses.replace(options, mass_scale=1.0)).model  # fmt: skip
         self.initial_qpos, self.initial_qvel = standing_state(self.model)
         control_dt = options.controller["control_dt"]
         self.substeps = max(1, round(control_dt / self.model.opt.timestep))
@@ -132,10 +178,16 @@ class HopWorld:
             )
         self.control_dt = control_dt
         self.max_steps = math.ceil(options.max_seconds / control_dt - 1e-9)
+        self.delay_steps = round(options.actuation_delay / control_dt)
+        if not math.isclose(self.delay_steps * control_dt, options.actuation_delay, abs_tol=1e-12):
+            raise ValueError(
+                f"actuation_delay = {options.actuation_delay} s is not a multiple of the "
+                f"control step {control_dt} s"
+            )
         self.base_body = self.model.body(BASE_BODY).id
 
     def controller(self, nsim: int) -> BatchController:
-        return make_controller(self.model, nsim, self.options.controller)
+        return make_controller(self._controller_model, nsim, self.options.controller)
 
     @staticmethod
     def schedule(command: Sequence[float], schedule: str = "constant", seed: int = 0) -> dict:

@@ -23,13 +23,21 @@ Rules that matter:
 * A simulation that goes unstable ends its episode with ``diverged`` set;
   the others run on.
 * ``log=True`` returns per-step arrays (T, B, ...) of observations, actions
-  are not logged (they are ``W s``), rewards, flight flags and base positions.
+  are not logged (they are ``W s``), rewards, flight flags and base positions,
+  and of ``time`` (s), ``qpos``, ``qvel``, ``command`` (the held command) and
+  ``phase`` (1 flight, 0 stance: the controller's phase).
+* ``on_step(report, stepped)``, if given, is called after every control step
+  with the controller's report and the (B,) mask of the simulations stepped;
+  it may read ``rollout.batch`` bindings (how ``melp.eval`` measures).
+* ``initial_qvel`` (B, nv) replaces the standing state's zero velocity.
+* The option ``actuation_delay`` holds each control output back that long.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections import deque
+from collections.abc import Callable, Sequence
 
 import mujoco
 import mujoco.batch
@@ -78,6 +86,8 @@ class BatchRollout:
         seeds: Sequence[int] | None = None,
         log: bool = False,
         max_steps: int | None = None,
+        on_step: Callable[[dict, np.ndarray], None] | None = None,
+        initial_qvel: np.ndarray | None = None,
     ) -> RolloutResult:
         """Runs one episode per simulation to its end (or ``max_steps`` control steps)."""
         n, world = self.nsim, self.world
@@ -96,10 +106,14 @@ class BatchRollout:
         steps = world.max_steps if max_steps is None else int(max_steps)
         if steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+        if initial_qvel is not None:
+            initial_qvel = np.asarray(initial_qvel, dtype=np.float64)
+            if initial_qvel.shape != self._qvel.shape or not np.all(np.isfinite(initial_qvel)):
+                raise ValueError(f"initial_qvel must be finite with shape {self._qvel.shape}")
 
         self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
         self._qpos[:] = world.initial_qpos
-        self._qvel[:] = world.initial_qvel
+        self._qvel[:] = world.initial_qvel if initial_qvel is None else initial_qvel
         self._xfrc[:] = 0.0
         schedules = [world.schedule(c, schedule, s) for c, s in zip(commands, seeds, strict=True)]
         report = world.reset_controller(self.controller, range(n), self._qpos, self._qvel,
@@ -111,17 +125,23 @@ class BatchRollout:
         lengths = np.zeros(n, dtype=np.int64)
         running = ~report["terminated"]  # the controller's flags are sticky
         seen = [report["observation"]]
-        logs = {"observation": [], "reward": [], "flight": [], "base_position": []} if log else None
+        log_keys = ("observation", "reward", "flight", "base_position", "time", "qpos", "qvel",
+                    "command", "phase")  # fmt: skip
+        logs = {k: [] for k in log_keys} if log else None
+        pending = deque([ctrl] * (world.delay_steps + 1), maxlen=world.delay_steps + 1)
         for _ in range(steps):
             ids = np.flatnonzero(running)
             if ids.size == 0:
                 break
-            self._ctrl[ids] = ctrl[ids]
+            self._ctrl[ids] = pending[0][ids]
             world.push(self._xfrc, running & ~report["flight"])
             unstable = self._step(ids)
             qpos = self._qpos.copy()
             qpos[unstable] = np.nan
             report, ctrl = self.controller.step_policy(qpos, self._qvel, weights, mean, std)
+            pending.append(ctrl.copy())
+            if on_step is not None:
+                on_step(report, running)
             returns[running] += report["reward"][running]
             lengths[running] += 1
             seen.append(report["observation"][running])
@@ -131,6 +151,11 @@ class BatchRollout:
                 logs["reward"].append(report["reward"])
                 logs["flight"].append(report["flight"])
                 logs["base_position"].append(self._qpos[:, :3].copy())
+                logs["time"].append(report["time"].copy())
+                logs["qpos"].append(self._qpos.copy())
+                logs["qvel"].append(self._qvel.copy())
+                logs["command"].append(report["command"].copy())
+                logs["phase"].append(report["flight"].astype(np.int8))
         return RolloutResult(
             returns=returns,
             lengths=lengths,
