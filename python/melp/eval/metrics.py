@@ -107,17 +107,24 @@ class EvalConfig:
 # --- one trial ----------------------------------------------------------------
 
 
-def touchdowns(record: TrialRecord, min_flight: float) -> np.ndarray:
-    """Control-step indices of the touchdowns: first contact after a flight of
-    at least ``min_flight`` s (the start, standing, counts as no touchdown)."""
-    contact = record.contact
+def touchdown_indices(contact: np.ndarray, dt: float, min_flight: float) -> np.ndarray:
+    """Indices of the touchdowns in a (T,) contact series sampled every ``dt`` s:
+    the first contact after at least ``min_flight`` s without any (the start,
+    standing, is no touchdown; a shorter skip inside a stance starts no hop)."""
+    contact = np.asarray(contact, dtype=bool)
     starts = np.flatnonzero(contact[1:] & ~contact[:-1]) + 1  # contact begins
-    if starts.size == 0:
-        return starts
-    ends = np.flatnonzero(~contact[1:] & contact[:-1]) + 1  # flight begins
-    flight_start = np.array([ends[ends < s].max() if np.any(ends < s) else -1 for s in starts])
-    long = (flight_start >= 0) & (starts - flight_start >= round(min_flight / record.dt))
-    return starts[long]
+    flights = np.flatnonzero(~contact[1:] & contact[:-1]) + 1  # flight begins
+    if starts.size == 0 or flights.size == 0:
+        return starts[:0]
+    last_flight = np.searchsorted(flights, starts) - 1  # the flight before each contact
+    ok = last_flight >= 0
+    length = starts - flights[np.maximum(last_flight, 0)]
+    return starts[ok & (length >= round(min_flight / dt))]
+
+
+def touchdowns(record: TrialRecord, min_flight: float) -> np.ndarray:
+    """:func:`touchdown_indices` of a trial."""
+    return touchdown_indices(record.contact, record.dt, min_flight)
 
 
 def valid_slice(record: TrialRecord, config: EvalConfig) -> slice:
