@@ -1,0 +1,158 @@
+"""melp.eval: every metric from the quick run, its parts, and its answers to bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from melp.eval import METRIC_KEYS, EvalConfig, evaluate, markdown_table, resolve_controller
+from melp.eval.__main__ import main
+from melp.eval.controllers import has_baselines
+from melp.eval.metrics import majority, median, touchdown_indices
+from melp.hopping import HopOptions, HopWorld
+from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
+from melp.rollout import BatchRollout
+
+TINY = EvalConfig(seconds=3.0, window=1.5, seeds=1, velocities=(0.0, 0.1), laterals=(0.05,),
+                  max_slope_deg=1, max_step_cm=1)  # fmt: skip
+
+
+# --- bad input: one line on stderr, exit 2, nothing written -------------------------
+
+
+def _bad(argv: list[str], capsys, tmp_path: Path, needle: str) -> None:
+    out = tmp_path / "out"
+    try:
+        code = main([*argv, "--out", str(out)])
+    except SystemExit as exit_:  # argparse's own errors
+        code = exit_.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert needle in err, err
+    assert not out.exists()
+
+
+@pytest.fixture
+def policy_files(tmp_path: Path) -> dict[str, Path]:
+    corrupt = tmp_path / "corrupt.json"
+    corrupt.write_text('{"format": "melp-sparse-linear-policy", "weights": [[1, 2')
+    wrong = tmp_path / "wrong_shape.json"
+    SparseLinearPolicy(np.zeros((3, 5)), np.ones((3, 5), bool)).save(wrong)
+    return {"corrupt": corrupt, "wrong": wrong, "missing": tmp_path / "missing.json"}
+
+
+def test_unknown_controller_is_a_one_line_error(capsys, tmp_path):
+    _bad(["--controllers", "initial,nonsense"], capsys, tmp_path, "unknown controller 'nonsense'")
+
+
+@pytest.mark.parametrize(
+    ("which", "needle"),
+    [("missing", "does not exist"), ("corrupt", "is not a policy file"),
+     ("wrong", "has shape (3, 5), expected (14, 14)")],
+)  # fmt: skip
+def test_bad_policy_files_are_one_line_errors(which, needle, policy_files, capsys, tmp_path):
+    _bad(["--controllers", str(policy_files[which])], capsys, tmp_path, needle)
+
+
+def test_bad_seeds_and_unknown_flags_are_one_line_errors(capsys, tmp_path):
+    _bad(["--seeds", "0"], capsys, tmp_path, "seeds must be a positive integer")
+    _bad(["--seconds", "nan"], capsys, tmp_path, "seconds must be a positive number")
+    _bad(["--frobnicate"], capsys, tmp_path, "unrecognized arguments")
+
+
+def test_trained_without_a_shipped_policy_says_so(capsys, tmp_path):
+    import melp.policy
+
+    if getattr(melp.policy, "DIGIT_TRAINED", None) is not None:
+        pytest.skip("this build ships a trained policy")
+    _bad(["--controllers", "trained"], capsys, tmp_path, "ships no trained policy")
+
+
+@pytest.mark.parametrize("name", ["raibert", "slip"])
+def test_baselines_resolve_to_a_law_or_say_they_are_missing(name, capsys, tmp_path):
+    if has_baselines():
+        controller = resolve_controller(name)
+        assert controller.law == name and controller.world_options() == {"law": name}
+        assert controller.run_arguments(4) == {"weights": None}
+    else:
+        _bad(["--controllers", name], capsys, tmp_path, "not available in this build")
+
+
+# --- the parts ----------------------------------------------------------------------
+
+
+def test_a_skip_inside_a_stance_starts_no_hop():
+    # stance, 40 ms flight, stance, 10 ms skip, stance, 60 ms flight, stance (1 ms steps)
+    contact = np.concatenate([np.ones(100), np.zeros(40), np.ones(100), np.zeros(10),
+                              np.ones(100), np.zeros(60), np.ones(50)]).astype(bool)  # fmt: skip
+    assert touchdown_indices(contact, 0.001, 0.03).tolist() == [140, 410]
+
+
+def test_seed_aggregation_is_majority_and_median():
+    assert majority([True, True, False]) and not majority([True, False])
+    assert median([1.0, 3.0, 2.0]) == 2.0
+    assert median([1.0, None, 3.0]) == 2.0
+    assert median([1.0, None, None]) is None
+
+
+def test_transfer_options_change_the_physics_only():
+    nominal = HopWorld(HopOptions())
+    fine = HopWorld(HopOptions(timestep=0.001))
+    assert fine.model.opt.timestep == 0.001 and fine.substeps == 1
+    heavy = HopWorld(HopOptions(mass_scale=1.1))
+    assert np.allclose(heavy.model.body_mass, 1.1 * nominal.model.body_mass)
+    assert heavy._controller_model.body_mass.sum() == pytest.approx(nominal.model.body_mass.sum())
+    slippery = HopWorld(HopOptions(floor_friction=0.5))
+    assert slippery.model.geom("ground").friction[0] == 0.5
+    assert HopWorld(HopOptions(actuation_delay=0.002)).delay_steps == 2
+    for bad in ({"actuation_delay": 0.0015}, {"mass_scale": -1.0}, {"floor_friction": 0.0},
+                {"timestep": float("nan")}):  # fmt: skip
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            HopWorld(HopOptions(**bad))
+
+
+def test_actuation_delay_holds_the_controls_back():
+    weights = SparseLinearPolicy.load(DIGIT_WARM_START).weights[None]
+    applied = {}
+    for delay in (0.0, 0.002):
+        rollout = BatchRollout(nsim=1, actuation_delay=delay, max_seconds=0.02)
+        ctrl = rollout.batch.bind("ctrl")
+        seen = []
+        rollout.run(weights, on_step=lambda report, stepped, c=ctrl, s=seen: s.append(c.copy()))
+        applied[delay] = np.concatenate(seen)
+    # The first two steps hold the first action; then the undelayed sequence, 2 steps late.
+    np.testing.assert_array_equal(applied[0.002][:3], applied[0.0][[0, 0, 0]])
+    assert not np.array_equal(applied[0.002][3:6], applied[0.0][3:6])
+
+
+def test_a_tiny_evaluation_yields_every_metric_and_a_table():
+    metrics = evaluate(resolve_controller("initial"), TINY, progress=lambda _: None)
+    assert set(metrics) == set(METRIC_KEYS)
+    assert 0.0 < metrics["hop_period_s"] < 1.0, metrics
+    assert metrics["push_forward_40N_s"] <= TINY.seconds
+    table = markdown_table({"initial": metrics})
+    assert "| max incline (deg) |" in table and "Soni et al." in table
+    json.dumps(metrics)
+
+
+@pytest.mark.slow
+def test_quick_json_on_one_controller_yields_every_metric(tmp_path):
+    out = tmp_path / "eval"
+    run = subprocess.run(
+        [sys.executable, "-m", "melp.eval", "--controllers", "initial", "--quick", "--json",
+         "--out", str(out)],
+        capture_output=True, text=True, timeout=900, check=False,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-2000:]
+    results = json.loads(run.stdout)
+    assert set(results) == {"initial"}
+    assert set(results["initial"]) == set(METRIC_KEYS)
+    assert "[eval initial]" in run.stderr  # progress on stderr
+    assert (out / "table.md").read_text().startswith("| metric |")
+    assert json.loads((out / "results.json").read_text())["controllers"] == results

@@ -1,0 +1,84 @@
+"""melp.play: headless outputs (mp4, png, npz) and its answers to bad input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from melp.play import main
+from melp.policy import SparseLinearPolicy
+
+
+def _outputs(tmp_path: Path) -> dict[str, Path]:
+    return {name: tmp_path / f"run.{ext}" for name, ext in
+            (("video", "mp4"), ("plot", "png"), ("log", "npz"))}  # fmt: skip
+
+
+def _flags(outputs: dict[str, Path]) -> list[str]:
+    return [arg for name, path in outputs.items() for arg in (f"--{name}", str(path))]
+
+
+def test_play_writes_a_video_plots_and_a_log_headless(tmp_path, capsys):
+    outputs = _outputs(tmp_path)
+    heatmap = tmp_path / "policy.png"
+    code = main(["--controller", "initial", "--command", "0.1,0,0", "--seconds", "1.0",
+                 "--heatmap", str(heatmap), *_flags(outputs)])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    video = outputs["video"].read_bytes()
+    assert len(video) > 10_000 and video[4:8] == b"ftyp"  # an MP4 container
+    for png in (outputs["plot"], heatmap):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    log = np.load(outputs["log"])
+    steps = len(log["time"])
+    assert steps == 1000 and np.isclose(log["time"][-1], 1.0)
+    assert log["qpos"].shape[0] == log["qvel"].shape[0] == steps
+    assert log["command"].shape == (steps, 3) and np.allclose(log["command"][:, 0], 0.1)
+    assert set(np.unique(log["phase"])) <= {0, 1} and log["contact"].dtype == bool
+    assert str(log["controller"]) == "initial" and str(log["model"]) == "embedded"
+    assert log["weights"].shape == (14, 14)
+
+
+@pytest.fixture
+def policy_files(tmp_path: Path) -> dict[str, Path]:
+    corrupt = tmp_path / "corrupt.json"
+    corrupt.write_text("not json at all")
+    wrong = tmp_path / "wrong_shape.json"
+    SparseLinearPolicy(np.zeros((14, 13)), np.ones((14, 13), bool)).save(wrong)
+    return {"corrupt": corrupt, "wrong": wrong, "missing": tmp_path / "missing.json"}
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--controller", "nonsense"], "unknown controller 'nonsense'"),
+        (["--terrain", "lava"], "unknown terrain 'lava'"),
+        (["--command", "0.1,0"], "--command must be 3 finite numbers"),
+        (["--command", "a,b,c"], "--command must be 3 finite numbers"),
+        (["--command", "0.1,nan,0"], "--command must be 3 finite numbers"),
+        (["--push", "40,0"], "--push must be 3 finite numbers"),
+        (["--push", "40;0;0"], "--push must be 3 finite numbers"),
+        (["--seconds", "-1"], "--seconds must be a positive finite number"),
+        (["--seconds", "nan"], "--seconds must be a positive finite number"),
+        (["--seconds", "soon"], "--seconds must be a number"),
+        (["--slope-deg", "60", "--terrain", "slope"], "slope_deg"),
+        (["--controller", "corrupt"], "is not a policy file"),
+        (["--controller", "wrong"], "has shape (14, 13), expected (14, 14)"),
+        (["--controller", "missing"], "does not exist"),
+    ],
+)  # fmt: skip
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(argv, needle, policy_files, tmp_path,
+                                                         capsys):  # fmt: skip
+    argv = [str(policy_files[a]) if a in policy_files and i and argv[i - 1] == "--controller"
+            else a for i, a in enumerate(argv)]  # fmt: skip
+    outputs = _outputs(tmp_path)
+    try:
+        code = main([*argv, *_flags(outputs)])
+    except SystemExit as exit_:  # argparse's own errors
+        code = exit_.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert needle in err, err
+    assert not any(p.exists() for p in outputs.values())
