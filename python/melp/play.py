@@ -130,14 +130,14 @@ def render_model(options: dict[str, Any]) -> mujoco.MjModel:
                      rgb2=(0.22, 0.25, 0.3), width=512, height=512,
                      mark=mujoco.mjtMark.mjMARK_EDGE, markrgb=(0.5, 0.55, 0.6))  # fmt: skip
     floor_material = spec.add_material(name="floor", texrepeat=(2.0, 2.0), texuniform=True,
-                                       reflectance=0.05)  # fmt: skip
+                                       reflectance=0.0)  # fmt: skip
     floor_material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "checker"
     for geom in spec.geoms:
         if geom.name == FLOOR_GEOM:
             geom.material, geom.rgba = "floor", (1.0, 1.0, 1.0, 1.0)
             if geom.type == mujoco.mjtGeom.mjGEOM_PLANE:
                 geom.size = (0.0, 0.0, 0.25)  # infinite, grid spacing for the renderer
-    spec.worldbody.add_light(pos=(0.0, -2.0, 4.0), dir=(0.2, 0.5, -1.0), castshadow=True,
+    spec.worldbody.add_light(pos=(0.0, -2.0, 4.0), dir=(0.1, 0.25, -1.0), castshadow=True,
                              diffuse=(0.7, 0.7, 0.7), specular=(0.2, 0.2, 0.2),
                              type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)  # fmt: skip
     spec.visual.headlight.ambient = (0.35, 0.35, 0.35)
@@ -147,10 +147,16 @@ def render_model(options: dict[str, Any]) -> mujoco.MjModel:
     return spec.compile()
 
 
+CAMERA_DISTANCE, CAMERA_ELEVATION, CAMERA_LOOKAT_HEIGHT = 3.5, 5.0, 0.55  # m, deg, m
+"""A side camera low over the floor (about 25 cm), looking up at the robot, so
+that the feet in flight stand out against the far floor and the horizon."""
+
+
 def _follow(camera: mujoco.MjvCamera, base: np.ndarray) -> None:
-    """Side view (from the robot's right, -y) of the base, at hip height."""
-    camera.lookat[:] = (base[0], base[1], 0.6)
-    camera.distance, camera.azimuth, camera.elevation = 3.2, 90.0, -4.0
+    """The side camera, looking at the base from the robot's side."""
+    camera.lookat[:] = (base[0], base[1], CAMERA_LOOKAT_HEIGHT)
+    camera.distance, camera.azimuth = CAMERA_DISTANCE, 90.0
+    camera.elevation = CAMERA_ELEVATION
 
 
 def write_video(path: Path, logs: dict[str, Any], options: dict[str, Any]) -> int:
