@@ -64,6 +64,10 @@ def test_bad_seeds_and_unknown_flags_are_one_line_errors(capsys, tmp_path):
     _bad(["--seeds", "0"], capsys, tmp_path, "seeds must be a positive integer")
     _bad(["--seconds", "nan"], capsys, tmp_path, "seconds must be a positive number")
     _bad(["--frobnicate"], capsys, tmp_path, "unrecognized arguments")
+    _bad(["--model-path", str(tmp_path / "nowhere.xml")], capsys, tmp_path, "does not exist")
+    not_a_model = tmp_path / "broken.xml"
+    not_a_model.write_text("<mujoco><worldbody><body")
+    _bad(["--model-path", str(not_a_model)], capsys, tmp_path, "melp.eval: error:")
 
 
 def test_trained_without_a_shipped_policy_says_so(capsys, tmp_path):

@@ -46,7 +46,10 @@ def policy_files(tmp_path: Path) -> dict[str, Path]:
     corrupt.write_text("not json at all")
     wrong = tmp_path / "wrong_shape.json"
     SparseLinearPolicy(np.zeros((14, 13)), np.ones((14, 13), bool)).save(wrong)
-    return {"corrupt": corrupt, "wrong": wrong, "missing": tmp_path / "missing.json"}
+    broken = tmp_path / "broken.xml"
+    broken.write_text("<mujoco><worldbody><body")
+    return {"corrupt": corrupt, "wrong": wrong, "missing": tmp_path / "missing.json",
+            "broken": broken}  # fmt: skip
 
 
 @pytest.mark.parametrize(
@@ -66,11 +69,12 @@ def policy_files(tmp_path: Path) -> dict[str, Path]:
         (["--controller", "corrupt"], "is not a policy file"),
         (["--controller", "wrong"], "has shape (14, 13), expected (14, 14)"),
         (["--controller", "missing"], "does not exist"),
+        (["--model-path", "broken"], "XML"),
     ],
 )  # fmt: skip
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(argv, needle, policy_files, tmp_path,
                                                          capsys):  # fmt: skip
-    argv = [str(policy_files[a]) if a in policy_files and i and argv[i - 1] == "--controller"
+    argv = [str(policy_files[a]) if a in policy_files and i and argv[i - 1].startswith("--")
             else a for i, a in enumerate(argv)]  # fmt: skip
     outputs = _outputs(tmp_path)
     try:

@@ -51,10 +51,11 @@ from melp.digit import FOOT_SITES, build_spec
 from melp.digit.controller import DEFAULT_CONFIG
 from melp.digit.model import FLOOR_GEOM
 from melp.digit.terrain import TERRAINS, apply_terrain
+from melp.eval.cli import OneLineParser, user_error
 from melp.eval.controllers import Controller, resolve_controller
 from melp.eval.metrics import touchdown_indices
 from melp.eval.trials import attitude_from_quaternion
-from melp.hopping import HopOptions
+from melp.hopping import HopOptions, HopWorld
 from melp.rollout import BatchRollout
 
 VIDEO_FPS = 30
@@ -355,12 +356,6 @@ def write_heatmap(path: Path, controller: Controller) -> None:
 # --- the command line ----------------------------------------------------------------
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
-        print(f"melp.play: error: {message}", file=sys.stderr)
-        raise SystemExit(2)
-
-
 def _vector(name: str, text: str, size: int, labels: str) -> tuple[float, ...]:
     try:
         values = tuple(float(v) for v in text.split(","))
@@ -372,7 +367,7 @@ def _vector(name: str, text: str, size: int, labels: str) -> tuple[float, ...]:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m melp.play", description=__doc__.splitlines()[0],
+    p = OneLineParser(prog="python -m melp.play", description=__doc__.splitlines()[0],
                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)  # fmt: skip
     p.add_argument(
         "--controller", default="initial", help="initial, raibert, slip, trained or PATH.json"
@@ -431,10 +426,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.model_path is not None and not Path(args.model_path).is_file():
             raise ValueError(f"--model-path {args.model_path!r} does not exist")
         options = world_options(args)
-        HopOptions.from_kwargs(**options)  # every world option checked before running
+        HopWorld(HopOptions.from_kwargs(**options))  # the world and its model, checked first
     except ValueError as error:
-        print(f"melp.play: error: {error}", file=sys.stderr)
-        return 2
+        return user_error("melp.play", error)
 
     if args.heatmap is not None:
         write_heatmap(args.heatmap, controller)

@@ -19,19 +19,14 @@ from pathlib import Path
 
 from melp.hopping import HopOptions, HopWorld
 
+from .cli import OneLineParser, user_error
 from .controllers import resolve_controller
 from .metrics import EvalConfig, evaluate
 from .table import markdown_table
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
-        print(f"melp.eval: error: {message}", file=sys.stderr)
-        raise SystemExit(2)
-
-
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m melp.eval", description=__doc__.splitlines()[0],
+    p = OneLineParser(prog="python -m melp.eval", description=__doc__.splitlines()[0],
                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)  # fmt: skip
     p.add_argument(
         "--controllers",
@@ -85,8 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.out is not None and args.out.exists() and not args.out.is_dir():
             raise ValueError(f"--out {str(args.out)!r} exists and is not a directory")
     except ValueError as error:
-        print(f"melp.eval: error: {error}", file=sys.stderr)
-        return 2
+        return user_error("melp.eval", error)
 
     results = {}
     for controller in controllers:
