@@ -50,7 +50,7 @@ from melp._core import ACTION_NAMES, OBSERVATION_NAMES
 from melp.digit import FOOT_SITES, build_spec
 from melp.digit.controller import DEFAULT_CONFIG
 from melp.digit.model import FLOOR_GEOM
-from melp.digit.terrain import TERRAINS, apply_terrain
+from melp.digit.terrain import STEP_COUNT, STEP_DEPTH, STEP_START, TERRAINS, apply_terrain
 from melp.eval.cli import OneLineParser, user_error
 from melp.eval.controllers import Controller, resolve_controller
 from melp.eval.metrics import touchdown_indices
@@ -148,16 +148,29 @@ def render_model(options: dict[str, Any]) -> mujoco.MjModel:
     return spec.compile()
 
 
-CAMERA_DISTANCE, CAMERA_ELEVATION, CAMERA_LOOKAT_HEIGHT = 3.5, 5.0, 0.55  # m, deg, m
-"""A side camera low over the floor (about 25 cm), looking up at the robot, so
-that the feet in flight stand out against the far floor and the horizon."""
+CAMERAS = {"low": (3.5, 5.0, 0.55), "high": (4.0, -12.0, 0.7)}
+"""Side cameras (distance m, elevation deg, look-at height m above the base's
+ground). ``low`` sits about 25 cm over the floor, looking up at the robot, so
+that the feet in flight stand out against the far floor; ``high`` looks down
+over the near edge of the steps and bumps, which would hide the feet."""
 
 
-def _follow(camera: mujoco.MjvCamera, base: np.ndarray) -> None:
-    """The side camera, looking at the base from the robot's side."""
-    camera.lookat[:] = (base[0], base[1], CAMERA_LOOKAT_HEIGHT)
-    camera.distance, camera.azimuth = CAMERA_DISTANCE, 90.0
-    camera.elevation = CAMERA_ELEVATION
+def ground_height(x: float, options: dict[str, Any]) -> float:
+    """Height (m) of the terrain's surface at ``x`` (m) along the hopping direction."""
+    if options["terrain"] == "slope":
+        return x * math.tan(math.radians(options["slope_deg"]))
+    if options["terrain"] == "steps":
+        step = math.floor((x - STEP_START) / STEP_DEPTH)
+        return options["step_height"] * min(max(step + 1, 0), STEP_COUNT)
+    return 0.0
+
+
+def _follow(camera: mujoco.MjvCamera, base: np.ndarray, options: dict[str, Any]) -> None:
+    """The side camera (from the robot's right), following the base over its ground."""
+    low = options["terrain"] in ("flat", "slope")
+    distance, elevation, height = CAMERAS["low" if low else "high"]
+    camera.lookat[:] = (base[0], base[1], ground_height(base[0], options) + height)
+    camera.distance, camera.azimuth, camera.elevation = distance, 90.0, elevation
 
 
 def write_video(path: Path, logs: dict[str, Any], options: dict[str, Any]) -> int:
@@ -178,7 +191,7 @@ def write_video(path: Path, logs: dict[str, Any], options: dict[str, Any]) -> in
                 data.qpos[:] = logs["qpos"][k]
                 mujoco.mj_forward(model, data)
                 smoothed += 0.2 * (logs["qpos"][k, :3] - smoothed)
-                _follow(camera, smoothed)
+                _follow(camera, smoothed, options)
                 renderer.update_scene(data, camera=camera)
                 writer.append_data(renderer.render())
                 if n and n % (VIDEO_FPS * 5) == 0:
