@@ -386,7 +386,9 @@ def parser() -> argparse.ArgumentParser:
         "--controller", default="initial", help="initial, raibert, slip, trained or PATH.json"
     )
     p.add_argument(
-        "--command", default="0,0,0", help="VX,VY,YAW: heading m/s, lateral m/s, heading yaw rad"
+        "--command",
+        default="0,0,0",
+        help="VX,VY,YAW: heading m/s, lateral m/s, heading yaw rad (negative: --command=-0.1,0,0)",
     )
     p.add_argument("--seconds", default="10", help="length of the run (s)")
     p.add_argument("--terrain", default="flat", help=f"one of {', '.join(TERRAINS)}")
