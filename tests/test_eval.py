@@ -160,3 +160,38 @@ def test_quick_json_on_one_controller_yields_every_metric(tmp_path):
     assert "[eval initial]" in run.stderr  # progress on stderr
     assert (out / "table.md").read_text().startswith("| metric |")
     assert json.loads((out / "results.json").read_text())["controllers"] == results
+
+
+def test_attitude_is_read_from_the_base_quaternion():
+    import mujoco
+
+    from melp.eval.trials import attitude_from_quaternion
+
+    rpy = np.array([0.1, -0.2, 0.3])
+    quat = np.zeros(4)
+    mujoco.mju_euler2Quat(quat, rpy[::-1], "zyx")  # intrinsic z-y-x: yaw, pitch, roll
+    np.testing.assert_allclose(attitude_from_quaternion(quat), rpy, atol=1e-12)
+
+
+def test_hop_velocity_is_the_displacement_per_hop_in_the_commanded_heading_frame():
+    from melp.eval.metrics import hops, window_velocity
+    from melp.eval.trials import Trial, TrialRecord
+
+    dt, period, steps = 0.001, 400, 8000  # hops of 0.4 s: 0.3 s stance, 0.1 s flight
+    t = np.arange(steps)
+    yaw = np.pi / 2  # heading along +y
+    position = np.zeros((steps, 3))
+    position[:, 0], position[:, 1] = -0.02 * t * dt, 0.2 * t * dt  # 0.2 m/s ahead, 0.02 right
+    record = TrialRecord(
+        trial=Trial(), dt=dt, steps=steps, max_steps=steps, fell=False, diverged=False,
+        position=position, attitude=np.zeros((steps, 3)),
+        command=np.tile([0.2, 0.0, yaw], (steps, 1)), contact=(t % period) < 300,
+        clearance=np.where((t % period) < 300, 0.0, 0.05),
+        joint_speed_peaks=np.zeros((80, 6)), motor_power_peaks=np.zeros((80, 6)),
+    )  # fmt: skip
+    config = EvalConfig(seconds=8.0, window=4.0, seeds=1)
+    h = hops(record, config)
+    np.testing.assert_allclose(h.period, 0.4)
+    np.testing.assert_allclose(h.velocity, np.tile([0.2, 0.02], (len(h.period), 1)), atol=1e-9)
+    np.testing.assert_allclose(h.clearance, 0.05)
+    np.testing.assert_allclose(window_velocity(record, config), [0.2, 0.02], atol=1e-9)
