@@ -1,16 +1,16 @@
-//! Bindings of `slip_core::controller`: the MELP phase controller of a
+//! Bindings of `digit_control`: the MELP phase controller of a
 //! batch of Digit simulations. Structured inputs (layout, configuration,
 //! command schedules, episode options) cross as JSON text, so unknown or
 //! ill-typed fields are rejected by name.
 
 use crate::convert::{floats, matrix, run, to_numpy, value_error, vector};
 use crate::kinematics::{AnkleTransmission, LegKinematics};
+use digit_control::{self as core, Command, Phase, StepReport, N_ACT, N_OBS};
 use numpy::PyArrayDyn;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use serde::de::DeserializeOwned;
-use slip_core::controller::{self as core, Command, Phase, StepReport, N_ACT, N_OBS};
 
 fn from_json<T: DeserializeOwned>(name: &str, text: &str) -> PyResult<T> {
     serde_json::from_str(text).map_err(|e| PyValueError::new_err(format!("{name}: {e}")))

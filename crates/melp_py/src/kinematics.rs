@@ -1,11 +1,12 @@
-//! Bindings of `slip_core::kinematics`.
+//! Bindings of `digit_control::kinematics` and `digit_control::ankle`.
 
 use crate::convert::{matrix, to_numpy, value_error, vector};
+use digit_control::ankle::AnkleTransmission as CoreAnkle;
+use digit_control::kinematics::{self as core, Side};
 use numpy::PyArrayDyn;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use slip_core::error::finite;
-use slip_core::kinematics::{self as core, Side};
 
 fn side(name: &str) -> PyResult<Side> {
     match name {
@@ -120,7 +121,7 @@ impl LegKinematics {
 
 /// Toe pitch/roll to toe-A/B motor targets (see `melp.digit.kinematics`).
 #[pyclass(frozen, module = "melp._core")]
-pub struct AnkleTransmission(pub core::AnkleTransmission);
+pub struct AnkleTransmission(pub CoreAnkle);
 
 #[pymethods]
 impl AnkleTransmission {
@@ -134,7 +135,7 @@ impl AnkleTransmission {
         let coefficients = rows("coefficients", coefficients)?;
         let pitch_range = vector("pitch_range", pitch_range, Some(2))?;
         let roll_range = vector("roll_range", roll_range, Some(2))?;
-        core::AnkleTransmission::new(
+        CoreAnkle::new(
             coefficients,
             [pitch_range[0], pitch_range[1]],
             [roll_range[0], roll_range[1]],

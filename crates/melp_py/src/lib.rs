@@ -1,6 +1,7 @@
-//! `melp._core`: Python bindings of `slip_core`. Each binding only converts
-//! types (numpy arrays in and out), releases the GIL around long work, and
-//! turns a core error into a `ValueError` that names the argument. A panic
+//! `melp._core`: Python bindings of `slip_core` (SLIP, policy, ARS) and
+//! `digit_control` (Digit's kinematics and phase controller). Each binding
+//! only converts types (numpy arrays in and out), releases the GIL around
+//! long work, and turns a core error into a `ValueError` that names the argument. A panic
 //! in the core is caught and reported as a `ValueError` too; it never
 //! unwinds into Python.
 

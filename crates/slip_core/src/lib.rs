@@ -9,13 +9,17 @@
 //!   driven by ask/tell, with a counter-based RNG and a running observation
 //!   normalizer.
 //!
-//! Nothing here knows of Python; `melp_py` binds it.
+//! with [`ode`] (the DOP853 integrator under the SLIP stance), [`error`] (the
+//! one error type, naming the offending argument) and [`io`] (atomic file
+//! writes).
+//!
+//! Nothing here knows of Digit (its layout, kinematics, phase controller and
+//! task are in `digit_control`), of MuJoCo or of Python (`melp_py` binds
+//! it).
 
 pub mod ars;
-pub mod controller;
 pub mod error;
 pub mod io;
-pub mod kinematics;
 pub mod ode;
 pub mod policy;
 pub mod slip;

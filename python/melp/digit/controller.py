@@ -10,7 +10,7 @@
 ``qpos``/``qvel`` and writes each motor in ``ctrl``; the leg kinematics and the
 ankle transmission are fitted to the model (:mod:`melp.digit.kinematics`).
 Controller constants (:data:`DEFAULT_CONFIG`, documented in
-``slip_core::controller::ControllerConfig``) can be overridden by name.
+``digit_control::config::ControllerConfig``) can be overridden by name.
 """
 
 from __future__ import annotations

@@ -1,0 +1,58 @@
+//! The flight law of one leg: a foot trajectory in the heading frame
+//! (eqs. 10–12: x moves linearly from its liftoff position to the policy's
+//! placement over the planned flight time, y and z held at their offsets),
+//! the leg's inverse kinematics to reach it, and joint PD of hip roll, hip
+//! pitch and knee toward the solution. The ankles are passive. In the left
+//! leg's convention.
+
+use crate::config::ControllerConfig;
+use crate::frames::{heading_to_base, Base};
+use crate::kinematics::LegKinematics;
+use crate::layout::{HIP_PITCH, HIP_ROLL, KNEE, LEG_SIGN};
+use crate::simulation::Simulation;
+use crate::spaces::N_ACT;
+
+/// Writes the flight torques (N m, joint side) of motor slots 0 (hip
+/// roll), 2 (hip pitch) and 3 (knee) of leg `leg` from its action `a`,
+/// joint angles `q` and rates `qd`; `sf`: the episode's `S_xf`, `S_xf'`,
+/// `S_yf`. Keeps the IK solution as the leg's next guess.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn torques(
+    config: &ControllerConfig,
+    legs: &LegKinematics,
+    sim: &mut Simulation,
+    leg: usize,
+    base: &Base,
+    sf: &[f64; 3],
+    a: &[f64; N_ACT],
+    q: &[f64; 10],
+    qd: &[f64; 10],
+    torques: &mut [f64; 6],
+) {
+    let t = sim.time - sim.phase_start;
+    let flight_time = (sim.reference.touchdown_time - sim.reference.liftoff_time).max(0.05);
+    let flight_time = if flight_time.is_finite() {
+        flight_time
+    } else {
+        0.2
+    };
+    let start = sim.liftoff_foot_x[leg];
+    let x = if t > flight_time {
+        sf[0] * a[9] + sf[1] * a[10]
+    } else {
+        (sf[0] * a[9] - start) * t / flight_time + start + sf[1] * a[10]
+    };
+    let y = sf[2] * a[11] + config.foot_offset[0];
+    let target_heading = [x, y, config.foot_offset[1]];
+    let roll = LEG_SIGN[leg] * base.roll;
+    let target = heading_to_base(roll, base.pitch, &target_heading);
+    let solution = legs.inverse(&target, a[12], &sim.ik_guess[leg]);
+    if solution.q.iter().all(|v| v.is_finite()) {
+        sim.ik_guess[leg] = solution.q;
+    }
+    let desired = sim.ik_guess[leg];
+    // Motor slots 0, 2, 3 drive joints 0, 2, 3 (hip roll, hip pitch, knee).
+    for (k, j) in [HIP_ROLL, HIP_PITCH, KNEE].into_iter().enumerate() {
+        torques[j] = config.leg_kp[k] * (desired[j] - q[j]) - config.leg_kd[k] * qd[j];
+    }
+}

@@ -1,0 +1,124 @@
+//! The controller's memory of one simulation: its last state, clock, phase,
+//! the hop being tracked, the command and perturbations of its episode,
+//! and the last action. Also the geometry read from that state: each leg's
+//! joints in the left leg's convention and the soles in the world.
+
+use crate::config::ControllerConfig;
+use crate::frames::{to_heading, Base};
+use crate::kinematics::LegKinematics;
+use crate::layout::{RobotLayout, LEG_SIGN};
+use crate::phase::Phase;
+use crate::spaces::{N_ACT, N_OBS};
+use crate::task::{CommandSchedule, EpisodeOptions};
+use slip_core::slip::HopReference;
+
+/// The controller's memory of one simulation.
+#[derive(Debug, Clone)]
+pub(crate) struct Simulation {
+    pub(crate) qpos: Vec<f64>,
+    pub(crate) qvel: Vec<f64>,
+    pub(crate) time: f64,
+    pub(crate) steps: u64,
+    pub(crate) phase: Phase,
+    pub(crate) phase_start: f64,
+    pub(crate) done: bool,
+    pub(crate) diverged: bool,
+    pub(crate) touchdowns: u32,
+    pub(crate) schedule: CommandSchedule,
+    pub(crate) schedule_start: f64,
+    pub(crate) options: EpisodeOptions,
+    /// Multipliers of `torque_scale_p`, `torque_scale_v`, `foot_scale`.
+    pub(crate) scale_factors: [f64; 9],
+    /// The hop being tracked: its SLIP reference, the world origin (feet
+    /// midpoint) and heading of its frame, and when it started.
+    pub(crate) reference: HopReference,
+    pub(crate) origin: [f64; 3],
+    pub(crate) origin_yaw: f64,
+    pub(crate) touchdown_time: f64,
+    pub(crate) touchdown_height: f64,
+    /// Base x (heading frame of the hop) at the last touchdown, for the
+    /// mean hop velocity.
+    pub(crate) touchdown_base_x: f64,
+    pub(crate) hop_velocity: f64,
+    pub(crate) stance_duration: f64,
+    /// Foot x relative to the base (heading frame) at liftoff, per leg.
+    pub(crate) liftoff_foot_x: [f64; 2],
+    /// The last action (the stiffness is read from it at touchdown).
+    pub(crate) action: [f64; N_ACT],
+    pub(crate) observation: [f64; N_OBS],
+    /// Last inverse-kinematics solution per leg (the next guess).
+    pub(crate) ik_guess: [[f64; 4]; 2],
+}
+
+impl Simulation {
+    /// A simulation whose episode has not started (`done`).
+    pub(crate) fn idle(config: &ControllerConfig, layout: &RobotLayout) -> Self {
+        let reference = HopReference::unfinished(config.reference_dt, vec![[0.0; 7]], None);
+        Simulation {
+            qpos: vec![0.0; layout.nq],
+            qvel: vec![0.0; layout.nv],
+            time: 0.0,
+            steps: 0,
+            phase: Phase::Stance,
+            phase_start: 0.0,
+            done: true,
+            diverged: false,
+            touchdowns: 0,
+            schedule: CommandSchedule::default(),
+            schedule_start: 0.0,
+            options: EpisodeOptions::default(),
+            scale_factors: [1.0; 9],
+            reference,
+            origin: [0.0; 3],
+            origin_yaw: 0.0,
+            touchdown_time: 0.0,
+            touchdown_height: 0.0,
+            touchdown_base_x: 0.0,
+            hop_velocity: 0.0,
+            stance_duration: 0.0,
+            liftoff_foot_x: [0.0; 2],
+            action: [0.0; N_ACT],
+            observation: [0.0; N_OBS],
+            ik_guess: [[0.0; 4]; 2],
+        }
+    }
+
+    /// One leg's joint angles `[hip_roll, hip_yaw, hip_pitch, knee, shin,
+    /// tarsus, toe_pitch, toe_roll, toe_A, toe_B]` (and rates) in the left
+    /// leg's convention.
+    pub(crate) fn leg_joints(&self, layout: &RobotLayout, leg: usize) -> ([f64; 10], [f64; 10]) {
+        let l = &layout.legs[leg];
+        let sign = LEG_SIGN[leg];
+        (
+            std::array::from_fn(|j| sign * self.qpos[l.qpos[j]]),
+            std::array::from_fn(|j| sign * self.qvel[l.dof[j]]),
+        )
+    }
+
+    /// World positions of both soles.
+    pub(crate) fn feet_world(
+        &self,
+        legs: &LegKinematics,
+        layout: &RobotLayout,
+        base: &Base,
+    ) -> [[f64; 3]; 2] {
+        std::array::from_fn(|leg| {
+            let (q, _) = self.leg_joints(layout, leg);
+            let joints: [f64; 8] = std::array::from_fn(|j| q[j]);
+            let mut p = legs.chain_position(&joints);
+            p[1] *= LEG_SIGN[leg];
+            let w = base.to_world(&p);
+            [
+                base.position[0] + w[0],
+                base.position[1] + w[1],
+                base.position[2] + w[2],
+            ]
+        })
+    }
+
+    /// Base position relative to the hop's origin, in the hop's heading frame.
+    pub(crate) fn base_in_hop_frame(&self, base: &Base) -> [f64; 3] {
+        let d: [f64; 3] = std::array::from_fn(|i| base.position[i] - self.origin[i]);
+        to_heading(self.origin_yaw, &d)
+    }
+}

@@ -1,0 +1,269 @@
+//! The task the controller is asked to do and how it is scored: the user's
+//! [`Command`] and how it evolves over an episode ([`CommandSchedule`], the
+//! paper's curricula), the per-episode perturbations ([`EpisodeOptions`]:
+//! observation noise, randomised scale factors, weakened motors), the
+//! reward of eq. (13) and the termination.
+
+use crate::config::ControllerConfig;
+use crate::spaces::N_OBS;
+use serde::{Deserialize, Serialize};
+use slip_core::ars::{gaussian, uniform};
+use slip_core::error::{finite, positive, MelpError, Result};
+
+/// The user's commands: heading velocity (m/s, along the commanded
+/// heading), lateral velocity (m/s, to the left) and heading yaw (rad).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Command {
+    pub heading_velocity: f64,
+    pub lateral_velocity: f64,
+    pub heading_yaw: f64,
+}
+
+/// How the command evolves over an episode (the paper's curricula).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommandSchedule {
+    /// The command at the start.
+    pub initial: Command,
+    /// Heading velocity ramp: `+velocity_step` every `velocity_period`
+    /// seconds up to `velocity_max` (no ramp when `velocity_step` is 0).
+    pub velocity_step: f64,
+    pub velocity_period: f64,
+    pub velocity_max: f64,
+    /// Quasi-static heading yaw: every `yaw_period` seconds a new target
+    /// drawn uniformly in `initial ± yaw_amplitude`, approached linearly
+    /// (no change when `yaw_amplitude` is 0).
+    pub yaw_amplitude: f64,
+    pub yaw_period: f64,
+    /// Seed of the yaw targets.
+    pub seed: u64,
+}
+
+impl CommandSchedule {
+    /// A command held constant.
+    pub fn constant(command: Command) -> Self {
+        Self {
+            initial: command,
+            ..Self::default()
+        }
+    }
+
+    /// Finite numbers, positive periods where they are used.
+    pub fn validate(&self) -> Result<()> {
+        let c = &self.initial;
+        finite(
+            "command",
+            &[c.heading_velocity, c.lateral_velocity, c.heading_yaw],
+        )?;
+        finite(
+            "schedule",
+            &[
+                self.velocity_step,
+                self.velocity_period,
+                self.velocity_max,
+                self.yaw_amplitude,
+                self.yaw_period,
+            ],
+        )?;
+        if self.velocity_step != 0.0 {
+            positive("velocity_period", self.velocity_period)?;
+        }
+        if self.yaw_amplitude != 0.0 {
+            positive("yaw_period", self.yaw_period)?;
+        }
+        Ok(())
+    }
+
+    /// The command `t` seconds after the start.
+    pub fn at(&self, t: f64) -> Command {
+        let mut command = self.initial;
+        if self.velocity_step != 0.0 {
+            let steps = (t / self.velocity_period).floor();
+            let ramped = self.initial.heading_velocity + steps * self.velocity_step;
+            command.heading_velocity = if self.velocity_step > 0.0 {
+                ramped.min(self.velocity_max.max(self.initial.heading_velocity))
+            } else {
+                ramped.max(self.velocity_max.min(self.initial.heading_velocity))
+            };
+        }
+        if self.yaw_amplitude != 0.0 {
+            let segment = (t / self.yaw_period).floor();
+            let target = |i: f64| {
+                if i <= 0.0 {
+                    return 0.0;
+                }
+                self.yaw_amplitude * (2.0 * uniform(self.seed, i as u64, 0, 0) - 1.0)
+            };
+            let w = t / self.yaw_period - segment;
+            let (a, b) = (target(segment), target(segment + 1.0));
+            command.heading_yaw = self.initial.heading_yaw + a + w * (b - a);
+        }
+        command
+    }
+}
+
+/// Per-episode perturbations (the paper's robustness training).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpisodeOptions {
+    /// Standard deviation of the Gaussian noise added to every observation
+    /// but the bias (in the observation's units).
+    pub obs_noise: f64,
+    /// The phase controller's scale factors are multiplied by factors drawn
+    /// uniformly in `[1 - r, 1 + r]` at reset.
+    pub randomize_scales: f64,
+    /// Motor torque limits are multiplied by this factor, in (0, 1].
+    pub torque_limit_scale: f64,
+    /// Seed of the noise and of the scale factors.
+    pub seed: u64,
+}
+
+impl Default for EpisodeOptions {
+    fn default() -> Self {
+        Self {
+            obs_noise: 0.0,
+            randomize_scales: 0.0,
+            torque_limit_scale: 1.0,
+            seed: 0,
+        }
+    }
+}
+
+impl EpisodeOptions {
+    /// Every field in its domain; the error names the first one that is not.
+    pub fn validate(&self) -> Result<()> {
+        finite("obs_noise", &[self.obs_noise])?;
+        if self.obs_noise < 0.0 {
+            return Err(MelpError::InvalidValue {
+                name: "obs_noise",
+                requirement: ">= 0",
+                value: self.obs_noise,
+            });
+        }
+        if !(0.0..1.0).contains(&self.randomize_scales) {
+            return Err(MelpError::InvalidValue {
+                name: "randomize_scales",
+                requirement: "in [0, 1)",
+                value: self.randomize_scales,
+            });
+        }
+        if !(self.torque_limit_scale > 0.0 && self.torque_limit_scale <= 1.0) {
+            return Err(MelpError::InvalidValue {
+                name: "torque_limit_scale",
+                requirement: "in (0, 1]",
+                value: self.torque_limit_scale,
+            });
+        }
+        Ok(())
+    }
+
+    /// The episode's multipliers of `torque_scale_p`, `torque_scale_v` and
+    /// `foot_scale` (in that order), uniform in `[1 - r, 1 + r]`.
+    pub fn scale_factors(&self) -> [f64; 9] {
+        let r = self.randomize_scales;
+        std::array::from_fn(|j| 1.0 + r * (2.0 * uniform(self.seed, u64::MAX, j as u64, 0) - 1.0))
+    }
+
+    /// Adds the noise of control step `step` to every observation but the
+    /// bias.
+    pub fn add_observation_noise(&self, step: u64, observation: &mut [f64; N_OBS]) {
+        let noise = self.obs_noise;
+        if noise > 0.0 {
+            for (j, o) in observation.iter_mut().take(N_OBS - 1).enumerate() {
+                *o += noise * gaussian(self.seed, step, 1 + j as u64, 0xab5);
+            }
+        }
+    }
+}
+
+/// The reward of eq. (13): Gaussian kernels of roll, pitch, yaw error and
+/// hop velocity error (rad, rad, rad, m/s), plus the flight bonus.
+pub fn reward(
+    config: &ControllerConfig,
+    roll: f64,
+    pitch: f64,
+    yaw_error: f64,
+    hop_velocity_error: f64,
+    in_flight: bool,
+) -> f64 {
+    let w = &config.reward_weights;
+    let flight = if in_flight { config.flight_reward } else { 0.0 };
+    kernel(w[0], roll)
+        + kernel(w[1], pitch)
+        + kernel(w[2], yaw_error)
+        + kernel(w[3], hop_velocity_error)
+        + flight
+}
+
+/// The episode ends when |roll| or |pitch| exceed `max_tilt` (rad) or the
+/// base is below `min_height` (m, `height` above the hop's origin).
+pub fn terminated(config: &ControllerConfig, roll: f64, pitch: f64, height: f64) -> bool {
+    let toppled = roll.abs() > config.max_tilt || pitch.abs() > config.max_tilt;
+    let fallen = height < config.min_height;
+    toppled || fallen
+}
+
+fn kernel(weight: f64, u: f64) -> f64 {
+    (-weight * u * u).exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn velocity_ramp_steps_every_period_up_to_its_maximum() {
+        let schedule = CommandSchedule {
+            initial: Command {
+                heading_velocity: 0.1,
+                ..Command::default()
+            },
+            velocity_step: 0.1,
+            velocity_period: 5.0,
+            velocity_max: 0.3,
+            ..CommandSchedule::default()
+        };
+        let speeds: Vec<f64> = [0.0, 4.99, 5.0, 10.0, 20.0]
+            .iter()
+            .map(|&t| schedule.at(t).heading_velocity)
+            .collect();
+        let expected = [0.1, 0.1, 0.2, 0.3, 0.3];
+        for (s, e) in speeds.iter().zip(expected) {
+            assert!((s - e).abs() < 1e-12, "{speeds:?}");
+        }
+    }
+
+    #[test]
+    fn quasi_static_yaw_is_continuous_and_bounded() {
+        let schedule = CommandSchedule {
+            yaw_amplitude: 0.5,
+            yaw_period: 5.0,
+            seed: 3,
+            ..CommandSchedule::default()
+        };
+        let mut previous = schedule.at(0.0).heading_yaw;
+        for i in 1..=15_000 {
+            let yaw = schedule.at(i as f64 * 1e-3).heading_yaw;
+            assert!(
+                yaw.abs() <= 0.5 && (yaw - previous).abs() < 1e-3,
+                "t = {} ms",
+                i
+            );
+            previous = yaw;
+        }
+    }
+
+    #[test]
+    fn bad_episode_options_name_the_field() {
+        let options = EpisodeOptions {
+            torque_limit_scale: 1.5,
+            ..EpisodeOptions::default()
+        };
+        assert!(options
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("torque_limit_scale"));
+    }
+}
