@@ -12,7 +12,6 @@ touchdown. The controller itself is also driven without physics, by feeding
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 
@@ -206,7 +205,7 @@ def test_schedules_follow_the_curriculum_over_fifteen_seconds(model: mujoco.MjMo
     n = len(SCHEDULES)
     schedules = [HopWorld.schedule((v0, 0.0, yaw0), s, seed=5) for s in SCHEDULES]
     controller.reset(list(range(n)), np.tile(qpos, (n, 1)), np.tile(qvel, (n, 1)),
-                     json.dumps(schedules), json.dumps([{}] * n))  # fmt: skip
+                     schedules, [{}] * n)  # fmt: skip
     steps = round(15.5 / DT)
     qpos_n, qvel_n = np.tile(qpos, (n, 1)), np.tile(qvel, (n, 1))
     times, commands = np.zeros(steps), np.zeros((steps, n, 3))
@@ -358,7 +357,7 @@ def _mirror_pair_run(controller: BatchController, model: mujoco.MjModel, seed: i
     airborne = with_mirror(high, rising)
     schedules = [HopWorld.schedule((0.2, 0.1, 0.05)), HopWorld.schedule((0.2, -0.1, -0.05))]
     weights = np.stack([_parity_respecting_policy(seed)] * 2)
-    report = controller.reset([0, 1], *standing, json.dumps(schedules), json.dumps([{}, {}]))
+    report = controller.reset([0, 1], *standing, schedules, [{}, {}])
     steps = [(report["flight"].copy(), report["observation"], controller.act_policy(weights))]
     for k in range(70):
         report = controller.observe(*(standing if k < 10 else airborne))
@@ -582,15 +581,15 @@ def test_unknown_option_name_is_a_value_error_naming_it() -> None:
     ("options", "match"),
     [
         ({"terrain": "lava"}, "terrain must be one of"),
-        ({"max_seconds": -1.0}, "max_seconds must be > 0"),
+        ({"max_seconds": -1.0}, r"max_seconds must be in \(0, 3600"),
         ({"max_seconds": float("nan")}, "max_seconds must be a finite number"),
         ({"torque_limit_scale": 0.0}, r"torque_limit_scale must be in \(0, 1\]"),
         ({"push_force": (1.0, 2.0)}, "push_force must be 3 finite numbers"),
         ({"push_force": (1.0, float("nan"), 2.0)}, "push_force must be 3 finite numbers"),
-        ({"obs_noise": -0.1}, "obs_noise must be >= 0"),
+        ({"obs_noise": -0.1}, r"obs_noise: must be finite and in \[0, 1\], got -0.1"),
         ({"randomize_scales": 1.0}, r"randomize_scales must be in \[0, 1\)"),
         ({"render_mode": "bogus"}, "render_mode must be None or one of"),
-        ({"controller": {"leg_kpp": [1, 2, 3]}}, "unknown controller option 'leg_kpp'"),
+        ({"controller": {"leg_kpp": [1, 2, 3]}}, "controller: unknown option 'leg_kpp'"),
         ({"model_path": "/no/such/digit-v3.xml"}, "Digit model file not found"),
     ],
 )
@@ -616,8 +615,12 @@ def test_a_model_lacking_a_digit_joint_is_a_value_error_naming_it(tmp_path) -> N
     [
         ({"colour": "red"}, r"unknown reset options \['colour'\]"),
         ({"schedule": "zigzag"}, "schedule must be one of"),
-        ({"command": (0.1, 0.2)}, "command must be 3 finite numbers"),
-        ({"command": (float("nan"), 0.0, 0.0)}, "command must be 3 finite numbers"),
+        ({"command": (0.1, 0.2)}, "command must be 3 numbers"),
+        ({"command": (float("nan"), 0.0, 0.0)}, "command must be finite"),
+        (
+            {"command": (1e3, 0.0, 0.0)},
+            r"command.heading_velocity: must be finite and in \[-10, 10\]",
+        ),
     ],
 )
 def test_bad_reset_options_are_value_errors(env: gymnasium.Env, options, match) -> None:

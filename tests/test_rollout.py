@@ -9,11 +9,14 @@ FALLING (the same with the wrong sign on the pitch) topples it in about 0.2 s.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 
 from melp._core import ACTION_NAMES, OBSERVATION_NAMES
-from melp.rollout import BatchRollout
+from melp.hopping import BatchSimulations, HopLoop, HopOptions, HopWorld
+from melp.rollout import MAX_ROWS, BatchRollout
 
 _A = {name: i for i, name in enumerate(ACTION_NAMES)}
 _O = {name: i for i, name in enumerate(OBSERVATION_NAMES)}
@@ -105,6 +108,50 @@ def test_a_diverging_simulation_is_flagged_while_the_others_finish(tmp_path, mon
     np.testing.assert_array_equal(result.touchdowns[[0, 2]], clean.touchdowns[[0, 2]])
 
 
+def test_nan_controls_end_that_simulation_as_diverged(tmp_path, monkeypatch) -> None:
+    """MuJoCo zeroes controls that are NaN, inf or huge ("Nan, Inf or huge value in
+    CTRL", mjWARN_BADCTRL) and runs on; the loop reports that simulation diverged."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warnings to MUJOCO_LOG.TXT
+    world = HopWorld(HopOptions(max_seconds=SECONDS))
+    loop = HopLoop(world, BatchSimulations(world.model, 3, 1), world.controller(3))
+    loop.reset([world.schedule((0.0, 0.0, 0.0))] * 3, [0, 1, 2])
+    ctrl = loop.controller.act_policy(np.stack([STANDING] * 3))
+    ctrl[1, 0] = np.nan
+    report, _ = loop.step(ctrl)
+    np.testing.assert_array_equal(report["diverged"], [False, True, False])
+    np.testing.assert_array_equal(report["terminated"], [False, True, False])
+    ctrl = loop.controller.act_policy(np.stack([STANDING] * 3))
+    ctrl[2, 3] = np.nan  # (inf and huge values are clamped to ctrlrange here)
+    report, _ = loop.step(ctrl)
+    np.testing.assert_array_equal(report["diverged"], [False, True, True])
+
+
+def test_one_rollout_used_from_two_threads_gives_each_its_own_result(pair) -> None:
+    weights = {"standing": np.stack([STANDING] * 2), "falling": np.stack([FALLING] * 2)}
+    expected = {k: pair.run(w).returns for k, w in weights.items()}
+    results: dict[str, list[np.ndarray]] = {k: [] for k in weights}
+
+    def work(name: str) -> None:
+        for _ in range(2):
+            results[name].append(pair.run(weights[name]).returns)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in weights]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for name, returns in results.items():
+        assert len(returns) == 2, name
+        for r in returns:
+            np.testing.assert_array_equal(r, expected[name], err_msg=name)
+
+
+def test_the_rows_kept_are_bounded_before_anything_runs() -> None:
+    rollout = BatchRollout(nsim=8, max_seconds=3600.0)
+    with pytest.raises(ValueError, match=f"exceeds {MAX_ROWS} rows"):
+        rollout.run(np.stack([STANDING] * 8))
+
+
 # --- bad input -------------------------------------------------------------------
 
 
@@ -119,6 +166,11 @@ def test_a_diverging_simulation_is_flagged_while_the_others_finish(tmp_path, mon
         ({"seeds": [0, 1, 2]}, "seeds must have 2 entries"),
         ({"seeds": [0]}, "seeds must have 2 entries"),
         ({"max_steps": 0}, "max_steps must be >= 1"),
+        ({"max_steps": 10**12}, "at most the episode's 600 steps"),
+        ({"max_steps": 2.5}, "max_steps must be an integer"),
+        ({"seeds": [0, -1]}, "seeds must be non-negative integers, got -1"),
+        ({"commands": [[np.nan, 0.0, 0.0]] * 2}, "command must be finite"),
+        ({"commands": [[1e6, 0.0, 0.0]] * 2}, "command.heading_velocity"),
         ({"std": np.zeros(14)}, "std"),
         ({"mean": np.zeros(13)}, "mean"),
         ({"schedule": "zigzag"}, "schedule must be one of"),
@@ -134,11 +186,26 @@ def test_bad_run_arguments_are_value_errors_naming_them(pair, change, match) -> 
 @pytest.mark.parametrize(
     ("arguments", "match"),
     [
-        ({"nsim": 0}, "nsim must be a positive integer"),
-        ({"nsim": -2}, "nsim must be a positive integer"),
-        ({"nsim": 1.5}, "nsim must be a positive integer"),
+        ({"nsim": 0}, r"nsim: must be in \[1, 4096\], got 0"),
+        ({"nsim": 10**6}, r"nsim: must be in \[1, 4096\]"),
+        ({"nsim": -2}, "nsim must be a non-negative integer, got -2"),
+        ({"nsim": 1.5}, "nsim must be a non-negative integer, got 1.5"),
+        ({"nsim": True}, "nsim must be a non-negative integer, got True"),
         ({"nsim": 1, "terrain": "lava"}, "terrain must be one of"),
-        ({"nsim": 1, "max_seconds": 0.0}, "max_seconds must be > 0"),
+        ({"nsim": 1, "max_seconds": 0.0}, r"max_seconds must be in \(0, 3600"),
+        (
+            {"nsim": 1, "controller": {"control_dt": 1e6}},
+            r"control_dt: must be finite and in \[0, 0.1\]",
+        ),
+        (
+            {"nsim": 1, "controller": {"control_dt": float("nan")}},
+            "control_dt must be finite and > 0, got NaN",
+        ),
+        (
+            {"nsim": 1, "controller": {"leg_kp": [1.0, "x", 3.0]}},
+            r"controller.leg_kp\[1\] must be a number",
+        ),
+        ({"nsim": 1, "nthread": -1}, r"nthread must be an integer in \[0, 1024\]"),
         ({"nsim": 1, "horizon": 3.0}, r"unknown options \['horizon'\]"),
     ],
 )

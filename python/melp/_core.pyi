@@ -1,6 +1,6 @@
 """Type stubs of the Rust extension ``melp._core`` (see melp.slip, melp.policy, melp.ars)."""
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from os import PathLike
 from typing import Any, overload
 
@@ -299,42 +299,75 @@ OBSERVATION_PARITY: list[float]
 """Sign of each observation under the left–right mirror (−1: lateral)."""
 ACTION_PARITY: list[float]
 """Sign of each action under the left–right mirror (−1: lateral)."""
+MIRROR_POLAR_SIGN: list[float]
+"""(x, y, z) signs of a polar vector (position, velocity) under the mirror: (1, −1, 1)."""
+MIRROR_AXIAL_SIGN: list[float]
+"""(x, y, z) signs of an axial vector (angular velocity, quaternion vector part): (−1, 1, −1)."""
+MIRROR_HINGE_SIGN: float
+"""A right hinge's angle over its mirrored left twin's (−1); motor torques alike."""
+MAX_NSIM: int
+"""Most simulations of one BatchController."""
+MAX_CONTROL_DT: float
+"""Longest control period (s)."""
+MAX_ANKLE_DEGREE: int
+"""Highest total degree of the ankle polynomial."""
 
-def default_controller_config() -> str:
-    """The default phase-controller constants, as JSON."""
+def ankle_monomials(pitch: ArrayLike, roll: ArrayLike, degree: int) -> FloatArray:
+    """(n, (degree+1)(degree+2)/2) monomials of the ankle polynomial at (n,) samples, in
+    the order of AnkleTransmission: for k = 0..degree, pitch**(k-j) * roll**j, j = 0..k."""
+
+def default_controller_config() -> dict[str, Any]:
+    """The default phase-controller constants (lists for the arrays)."""
+
+def controller_config(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The defaults with ``overrides``, checked: an unknown name, a wrong type or a value
+    out of its domain is a ValueError naming the option (``controller.<name>``)."""
+
+def check_episode_options(options: Mapping[str, Any], name: str = "options") -> None:
+    """Checks obs_noise, randomize_scales, torque_limit_scale, seed (all optional)."""
 
 class BatchController:
     """The MELP phase controller of ``nsim`` Digit simulations (see melp.digit.controller).
 
-    Reports are dicts of (nsim, ...) arrays: observation (nsim, 14), reward,
-    terminated, diverged, flight (bool), touchdowns, base_velocity (nsim, 3),
-    reference (nsim, 7), time, command (nsim, 3).
+    Structured inputs are dicts (lists of dicts), converted field by field: an error
+    names the option by its path. Reports are dicts of (nsim, ...) arrays: observation
+    (nsim, 14), reward, terminated, diverged, flight (bool), touchdowns, base_velocity
+    (nsim, 3), reference (nsim, 7), time, command (nsim, 3).
     """
 
     def __init__(
         self,
-        layout_json: str,
+        layout: Mapping[str, Any],
         legs: LegKinematics,
         ankle: AnkleTransmission,
         nsim: int,
-        config_json: str = "{}",
-    ) -> None: ...
+        config: Mapping[str, Any] | None = None,
+    ) -> None:
+        """``layout``: the RobotLayout (melp.digit.controller.robot_layout); ``config``:
+        controller constants to override; 1 <= nsim <= MAX_NSIM."""
     @property
     def nsim(self) -> int: ...
     @property
-    def config_json(self) -> str: ...
+    def config(self) -> dict[str, Any]:
+        """The constants in force."""
     def reset(
         self,
         sims: Sequence[int],
         qpos: ArrayLike,
         qvel: ArrayLike,
-        schedules_json: str,
-        options_json: str,
-    ) -> dict[str, NDArray[Any]]: ...
+        schedules: Sequence[Mapping[str, Any]],
+        options: Sequence[Mapping[str, Any]],
+    ) -> dict[str, NDArray[Any]]:
+        """Starts episodes in ``sims`` (one CommandSchedule and one EpisodeOptions
+        dict each, missing fields at their defaults); returns their first reports."""
     def set_command(
         self, sim: int, heading_velocity: float, lateral_velocity: float, heading_yaw: float
     ) -> None: ...
-    def observe(self, qpos: ArrayLike, qvel: ArrayLike) -> dict[str, NDArray[Any]]: ...
+    def observe(
+        self, qpos: ArrayLike, qvel: ArrayLike, diverged: NDArray[np.bool_] | None = None
+    ) -> dict[str, NDArray[Any]]:
+        """Reports after a control period; ``diverged`` (nsim,) marks the simulations
+        the simulator found unstable (their episodes end as diverged)."""
     def act(self, actions: ArrayLike) -> FloatArray:
         """(nsim, nu) motor controls for (nsim, 14) actions."""
     def act_policy(
@@ -347,4 +380,5 @@ class BatchController:
         weights: ArrayLike,
         mean: ArrayLike | None = None,
         std: ArrayLike | None = None,
+        diverged: NDArray[np.bool_] | None = None,
     ) -> tuple[dict[str, NDArray[Any]], FloatArray]: ...

@@ -6,25 +6,45 @@
     world.model, world.initial_qpos, world.initial_qvel   # standing Digit
     controller = world.controller(nsim=64)                # melp._core.BatchController
 
+    loop = HopLoop(world, BatchSimulations(world.model, 64), world.controller(64))
+    report = loop.reset(schedules, seeds)                 # first observations
+    report, ctrl = loop.step(ctrl, policy=(weights, None, None))
+
 One implementation of everything around the controller: the options and their
 checks, the model with its terrain, the standing initial state, the command
-schedules of the paper's curriculum, and the per-episode perturbations. Both
-:class:`melp.envs.DigitHopEnv` (a batch of one) and
-:class:`melp.rollout.BatchRollout` build on it.
+schedules of the paper's curriculum, the per-episode perturbations, and the
+closed loop itself (:class:`HopLoop`: controls in, physics, instability
+detection, the controller's observation). Both :class:`melp.envs.DigitHopEnv`
+(one ``MjData``, :class:`SingleSimulation`) and
+:class:`melp.rollout.BatchRollout` (``mujoco.batch``, :class:`BatchSimulations`)
+build on it.
+
+Rules that matter:
+
+* The controller's constants and the per-episode options are checked by the
+  Rust core (``melp._core.controller_config``, ``check_episode_options``), the
+  one place of those checks; this module checks only what the core does not
+  know (terrain, model path, push force, episode length).
+* Any MuJoCo instability warning (:data:`UNSTABLE`, bad ``CTRL`` included)
+  during a control period ends that simulation's episode as diverged: the
+  mask travels to the controller explicitly (``observe(..., diverged=mask)``).
+* Sizes are bounded: ``max_seconds`` <= :data:`MAX_EPISODE_SECONDS`, physics
+  steps per control period <= :data:`MAX_SUBSTEPS`, ``control_dt`` <=
+  ``melp._core.MAX_CONTROL_DT``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Protocol
 
 import mujoco
+import mujoco.batch
 import numpy as np
 
-from melp._core import BatchController
+from melp._core import BatchController, check_episode_options
 from melp.digit import BASE_BODY, build_spec, standing_state
 from melp.digit.controller import controller_config, make_controller
 from melp.digit.terrain import TERRAINS, apply_terrain
@@ -40,20 +60,29 @@ SCHEDULES = ("constant", "velocity_ramp", "quasi_static_yaw", "velocity_ramp_and
 """
 UNSTABLE = tuple(
     int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                     mujoco.mjtWarning.mjWARN_BADQACC)
+                     mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
 )  # fmt: skip
-"""MuJoCo warnings that mean a simulation went unstable (MuJoCo then resets it)."""
+"""MuJoCo warnings that mean a simulation went unstable: a bad position, velocity or
+acceleration (MuJoCo then resets the simulation), or "Nan, Inf or huge value in
+CTRL" (MuJoCo then zeroes the controls). Each ends the episode as diverged."""
+MAX_EPISODE_SECONDS = 3600.0
+"""Longest episode (s)."""
+MAX_SUBSTEPS = 1000
+"""Most physics steps per control period (``control_dt`` over the model's timestep)."""
 RAMP_STEP, RAMP_PERIOD, RAMP_SPAN = 0.1, 5.0, 0.2  # m/s, s, m/s
 YAW_AMPLITUDE, YAW_PERIOD = 0.5, 5.0  # rad, s
 
 
-def _finite_vector(name: str, value: Sequence[float], size: int) -> tuple[float, ...]:
+def _vector(
+    name: str, value: Sequence[float], size: int, finite: bool = False
+) -> tuple[float, ...]:
+    what = f"{size} finite numbers" if finite else f"{size} numbers"
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {size} numbers, got {value!r}") from None
-    if array.shape != (size,) or not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be {size} finite numbers, got {value!r}")
+        raise ValueError(f"{name} must be {what}, got {value!r}") from None
+    if array.shape != (size,) or (finite and not np.all(np.isfinite(array))):
+        raise ValueError(f"{name} must be {what}, got {value!r}")
     return tuple(float(v) for v in array)
 
 
@@ -86,9 +115,8 @@ class HopOptions:
         if self.terrain not in TERRAINS:
             raise ValueError(f"terrain must be one of {TERRAINS}, got {self.terrain!r}")
         set_ = object.__setattr__
-        set_(self, "push_force", _finite_vector("push_force", self.push_force, 3))
-        for name in ("slope_deg", "step_height", "obs_noise", "randomize_scales",
-                     "torque_limit_scale", "max_seconds"):  # fmt: skip
+        set_(self, "push_force", _vector("push_force", self.push_force, 3, finite=True))
+        for name in ("slope_deg", "step_height", "max_seconds"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
                     or not math.isfinite(value):  # fmt: skip
@@ -97,20 +125,23 @@ class HopOptions:
             raise ValueError(f"slope_deg must be in (-45, 45), got {self.slope_deg}")
         if not 0.0 < self.step_height <= 0.5:
             raise ValueError(f"step_height must be in (0, 0.5] m, got {self.step_height}")
-        if self.obs_noise < 0.0:
-            raise ValueError(f"obs_noise must be >= 0, got {self.obs_noise}")
-        if not 0.0 <= self.randomize_scales < 1.0:
-            raise ValueError(f"randomize_scales must be in [0, 1), got {self.randomize_scales}")
-        if not 0.0 < self.torque_limit_scale <= 1.0:
-            raise ValueError(f"torque_limit_scale must be in (0, 1], got {self.torque_limit_scale}")
-        if self.max_seconds <= 0.0:
-            raise ValueError(f"max_seconds must be > 0, got {self.max_seconds}")
+        if not 0.0 < self.max_seconds <= MAX_EPISODE_SECONDS:
+            raise ValueError(
+                f"max_seconds must be in (0, {MAX_EPISODE_SECONDS}] s, got {self.max_seconds}"
+            )
+        if not isinstance(self.controller, Mapping):
+            raise ValueError(f"controller must be a dict of options, got {self.controller!r}")
+        check_episode_options(self._episode_options(seed=0), "HopOptions")
         set_(self, "controller", controller_config(self.controller))
 
-
-def instabilities(data: mujoco.MjData) -> int:
-    """How many times MuJoCo found ``data`` unstable so far."""
-    return sum(data.warning[w].number for w in UNSTABLE)
+    def _episode_options(self, seed: int) -> dict:
+        """The per-episode perturbations, as the controller takes them."""
+        return {
+            "obs_noise": self.obs_noise,
+            "randomize_scales": self.randomize_scales,
+            "torque_limit_scale": self.torque_limit_scale,
+            "seed": int(seed) % 2**64,
+        }
 
 
 class HopWorld:
@@ -125,6 +156,11 @@ class HopWorld:
         self.initial_qpos, self.initial_qvel = standing_state(self.model)
         control_dt = options.controller["control_dt"]
         self.substeps = max(1, round(control_dt / self.model.opt.timestep))
+        if self.substeps > MAX_SUBSTEPS:
+            raise ValueError(
+                f"control_dt = {control_dt} s is {self.substeps} timesteps of the model "
+                f"({self.model.opt.timestep} s); at most {MAX_SUBSTEPS} are allowed"
+            )
         if not math.isclose(self.substeps * self.model.opt.timestep, control_dt):
             raise ValueError(
                 f"control_dt = {control_dt} s is not a multiple of the model's "
@@ -139,9 +175,10 @@ class HopWorld:
 
     @staticmethod
     def schedule(command: Sequence[float], schedule: str = "constant", seed: int = 0) -> dict:
-        """A command schedule (JSON-ready) from ``(heading velocity m/s, lateral
-        velocity m/s, heading yaw rad)`` and one of :data:`SCHEDULES`."""
-        vx, vy, yaw = _finite_vector("command", command, 3)
+        """A command schedule (the controller's ``CommandSchedule`` as a dict) from
+        ``(heading velocity m/s, lateral velocity m/s, heading yaw rad)`` and one of
+        :data:`SCHEDULES`; the controller checks the values when it starts the episode."""
+        vx, vy, yaw = _vector("command", command, 3)
         if schedule not in SCHEDULES:
             raise ValueError(f"schedule must be one of {SCHEDULES}, got {schedule!r}")
         ramp = schedule in ("velocity_ramp", "velocity_ramp_and_yaw")
@@ -164,14 +201,9 @@ class HopWorld:
         return int(rng.integers(2**63))
 
     def episode_options(self, seed: int) -> dict:
-        """The per-episode perturbations (JSON-ready) with their seed."""
-        o = self.options
-        return {
-            "obs_noise": o.obs_noise,
-            "randomize_scales": o.randomize_scales,
-            "torque_limit_scale": o.torque_limit_scale,
-            "seed": int(seed) % 2**64,
-        }
+        """The per-episode perturbations (the controller's ``EpisodeOptions`` as a
+        dict) with their seed."""
+        return self.options._episode_options(seed)
 
     def reset_controller(
         self,
@@ -184,8 +216,7 @@ class HopWorld:
     ) -> dict:
         """Starts episodes of ``sims`` in ``controller``; returns their reports."""
         options = [self.episode_options(s) for s in seeds]
-        return controller.reset(list(sims), qpos, qvel, json.dumps(list(schedules)),
-                                json.dumps(options))  # fmt: skip
+        return controller.reset(list(sims), qpos, qvel, list(schedules), options)
 
     def push(self, xfrc_applied: np.ndarray, in_stance: np.ndarray) -> None:
         """Writes the push force on the base of the simulations in stance
@@ -193,3 +224,130 @@ class HopWorld:
         xfrc_applied[:, self.base_body, :3] = np.where(
             in_stance[:, None], np.asarray(self.options.push_force), 0.0
         )
+
+
+class Simulations(Protocol):
+    """The simulator side of :class:`HopLoop`: ``n`` simulations of one model."""
+
+    qpos: np.ndarray
+    """(n, nq), live."""
+    qvel: np.ndarray
+    """(n, nv), live."""
+    ctrl: np.ndarray
+    """(n, nu), live."""
+    xfrc_applied: np.ndarray
+    """(n, nbody, 6), live."""
+
+    def reset(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Every simulation back to the model's defaults, then at ``(qpos, qvel)``."""
+
+    def step(self, ids: np.ndarray, nstep: int) -> np.ndarray:
+        """Steps simulations ``ids`` ``nstep`` times; returns the (n,) mask of those
+        that raised a warning of :data:`UNSTABLE` meanwhile."""
+
+
+class SingleSimulation:
+    """One ``MjData`` as a batch of one (the arrays are views of ``data``)."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData):
+        self.model, self.data = model, data
+        self.qpos, self.qvel = data.qpos[None], data.qvel[None]
+        self.ctrl, self.xfrc_applied = data.ctrl[None], data.xfrc_applied[None]
+
+    def _warnings(self) -> int:
+        return sum(self.data.warning[w].number for w in UNSTABLE)
+
+    def reset(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:], self.data.qvel[:] = qpos, qvel
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, ids: np.ndarray, nstep: int) -> np.ndarray:
+        unstable = np.zeros(1, dtype=bool)
+        if ids.size:
+            before = self._warnings()
+            mujoco.mj_step(self.model, self.data, nstep=nstep)
+            unstable[0] = self._warnings() > before
+        return unstable
+
+
+class BatchSimulations:
+    """``nsim`` simulations on ``mujoco.batch`` (``nthread`` threads, 0: all CPUs)."""
+
+    def __init__(self, model: mujoco.MjModel, nsim: int, nthread: int = 0):
+        self.batch = mujoco.batch.Batch(model, nsim, nthread)
+        self.nsim = nsim
+        self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
+        self.ctrl, self.xfrc_applied = self.batch.bind("ctrl"), self.batch.bind("xfrc_applied")
+
+    def _warnings(self) -> np.ndarray:
+        # (nsim,) counts: the last axis of warning is MuJoCo's (lastinfo, number)
+        return self.batch.warning[:, UNSTABLE, 1].sum(axis=1)
+
+    def reset(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self.qpos[:], self.qvel[:] = qpos, qvel
+
+    def step(self, ids: np.ndarray, nstep: int) -> np.ndarray:
+        unstable = np.zeros(self.nsim, dtype=bool)
+        before = self._warnings()
+        try:
+            self.batch.step(ids, nstep=nstep)
+        except mujoco.batch.SimulationError as error:
+            unstable[error.ids] = True
+        unstable |= self._warnings() > before
+        return unstable
+
+
+class HopLoop:
+    """The closed loop of the controller and ``n`` simulations of ``world``: the one
+    step loop of the environment and of the batched rollouts.
+
+    Each :meth:`step` writes the controls of the simulations still running, the push
+    force on those in stance, steps them one control period, and has the controller
+    observe them, with the mask of those MuJoCo found unstable. Ended simulations
+    are not stepped (the controller's flags are sticky)."""
+
+    def __init__(self, world: HopWorld, simulations: Simulations, controller: BatchController):
+        self.world, self.simulations, self.controller = world, simulations, controller
+        self.report: dict[str, np.ndarray] | None = None
+
+    def reset(self, schedules: Sequence[dict], seeds: Sequence[int]) -> dict[str, np.ndarray]:
+        """Starts an episode in every simulation, from the standing state, with its
+        command schedule and episode seed; returns the first reports. The controller
+        checks the schedules first: a failed reset changes nothing."""
+        n = self.controller.nsim
+        world = self.world
+        qpos = np.broadcast_to(world.initial_qpos, (n, world.model.nq))
+        qvel = np.broadcast_to(world.initial_qvel, (n, world.model.nv))
+        report = world.reset_controller(self.controller, range(n), qpos, qvel, schedules, seeds)
+        self.simulations.reset(world.initial_qpos, world.initial_qvel)
+        self.simulations.xfrc_applied[:] = 0.0
+        self.report = report
+        return report
+
+    def step(
+        self,
+        ctrl: np.ndarray,
+        policy: tuple[np.ndarray, np.ndarray | None, np.ndarray | None] | None = None,
+    ) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+        """One control period with motor controls ``ctrl`` (n, nu). With ``policy``
+        ``(weights, mean, std)`` the controller also acts (one Rust call) and the
+        next controls come back; otherwise ``None`` does."""
+        if self.report is None:
+            raise ValueError("call reset() before step()")
+        sims, world = self.simulations, self.world
+        running = ~self.report["terminated"]
+        ids = np.flatnonzero(running)
+        sims.ctrl[ids] = ctrl[ids]
+        world.push(sims.xfrc_applied, running & ~self.report["flight"])
+        diverged = sims.step(ids, world.substeps)
+        if policy is None:
+            report = self.controller.observe(sims.qpos, sims.qvel, diverged)
+            ctrl_next = None
+        else:
+            report, ctrl_next = self.controller.step_policy(
+                sims.qpos, sims.qvel, *policy, diverged=diverged
+            )
+        self.report = report
+        return report, ctrl_next

@@ -10,8 +10,9 @@ Each control step is one call into the Rust core — observation, policy,
 phase logic, SLIP re-planning, inverse kinematics and PD for every
 simulation, in parallel — and one ``mujoco.batch.Batch.step`` of the
 simulations still running. Episodes end independently. The single
-environment ``melp/DigitHop-v0`` is the same code with a batch of one and
-gives the same observations and rewards for the same seed and policy.
+environment ``melp/DigitHop-v0`` runs the same step loop
+(:class:`melp.hopping.HopLoop`) with a batch of one and gives the same
+observations and rewards for the same seed and policy.
 
 Rules that matter:
 
@@ -20,23 +21,31 @@ Rules that matter:
 * ``commands`` (B, 3) are (heading velocity m/s, lateral velocity m/s,
   heading yaw rad) per simulation; ``seeds[b]`` seeds simulation ``b`` as
   ``env.reset(seed=seeds[b])`` seeds the environment (default ``0..B-1``).
-* A simulation that goes unstable ends its episode with ``diverged`` set;
-  the others run on.
+* A simulation that goes unstable (any MuJoCo instability warning, bad
+  controls included) ends its episode with ``diverged`` set; the others run on.
 * ``log=True`` returns per-step arrays (T, B, ...) of observations, actions
   are not logged (they are ``W s``), rewards, flight flags and base positions.
+* Sizes are bounded before anything is allocated: ``nsim`` <=
+  ``melp._core.MAX_NSIM``, ``max_steps`` <= the episode's length, and
+  ``nsim × steps`` <= :data:`MAX_ROWS` (the observations kept for the normalizer).
+* One rollout runs at a time: ``run`` from several threads at once is
+  serialized (each call gets its own correct result).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import threading
 from collections.abc import Sequence
 
-import mujoco
-import mujoco.batch
 import numpy as np
 from gymnasium.utils import seeding
 
-from melp.hopping import UNSTABLE, HopOptions, HopWorld
+from melp.hopping import BatchSimulations, HopLoop, HopOptions, HopWorld
+
+MAX_ROWS = 20_000_000
+"""Most (simulation, step) rows one ``run`` may keep (``observations_seen``: 14
+floats each, about 2.2 GB at the bound)."""
 
 
 @dataclasses.dataclass
@@ -53,20 +62,26 @@ class RolloutResult:
     logs: dict[str, np.ndarray] | None = None
 
 
+def _seed(name: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be non-negative integers, got {value!r}")
+    return int(value)
+
+
 class BatchRollout:
     """``nsim`` hopping simulations on ``mujoco.batch`` with the Rust controller."""
 
     def __init__(self, nsim: int, nthread: int = 0, **options):
-        if not isinstance(nsim, int) or nsim < 1:
-            raise ValueError(f"nsim must be a positive integer, got {nsim!r}")
         self.world = HopWorld(HopOptions.from_kwargs(**options))
-        self.nsim = nsim
-        self.batch = mujoco.batch.Batch(self.world.model, nsim, nthread)
-        self.controller = self.world.controller(nsim)
-        self._qpos = self.batch.bind("qpos")
-        self._qvel = self.batch.bind("qvel")
-        self._ctrl = self.batch.bind("ctrl")
-        self._xfrc = self.batch.bind("xfrc_applied")
+        self.controller = self.world.controller(nsim)  # checks nsim first
+        self.nsim = self.controller.nsim
+        if isinstance(nthread, bool) or not isinstance(nthread, (int, np.integer)) \
+                or not 0 <= nthread <= 1024:  # fmt: skip
+            raise ValueError(f"nthread must be an integer in [0, 1024], got {nthread!r}")
+        self.simulations = BatchSimulations(self.world.model, self.nsim, int(nthread))
+        self.batch = self.simulations.batch
+        self.loop = HopLoop(self.world, self.simulations, self.controller)
+        self._lock = threading.Lock()
 
     def run(
         self,
@@ -89,48 +104,54 @@ class BatchRollout:
         commands = np.zeros((n, 3)) if commands is None else np.asarray(commands, float)
         if commands.shape != (n, 3):
             raise ValueError(f"commands must have shape ({n}, 3), got {commands.shape}")
-        seeds = list(range(n)) if seeds is None else [int(s) for s in seeds]
+        seeds = list(range(n)) if seeds is None else [_seed("seeds", s) for s in seeds]
         if len(seeds) != n:
             raise ValueError(f"seeds must have {n} entries, got {len(seeds)}")
+        if max_steps is None:
+            steps = world.max_steps
+        elif isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)):
+            raise ValueError(f"max_steps must be an integer, got {max_steps!r}")
+        elif not 1 <= max_steps <= world.max_steps:
+            raise ValueError(
+                f"max_steps must be >= 1 and at most the episode's {world.max_steps} "
+                f"steps (max_seconds / control_dt), got {max_steps}"
+            )
+        else:
+            steps = int(max_steps)
+        if n * (steps + 1) > MAX_ROWS:
+            raise ValueError(
+                f"nsim × max_steps = {n} × {steps} exceeds {MAX_ROWS} rows; "
+                "run fewer simulations or shorter episodes"
+            )
         seeds = [world.episode_seed(seeding.np_random(s)[0]) for s in seeds]
-        steps = world.max_steps if max_steps is None else int(max_steps)
-        if steps < 1:
-            raise ValueError(f"max_steps must be >= 1, got {max_steps}")
-
-        self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-        self._qpos[:] = world.initial_qpos
-        self._qvel[:] = world.initial_qvel
-        self._xfrc[:] = 0.0
         schedules = [world.schedule(c, schedule, s) for c, s in zip(commands, seeds, strict=True)]
-        report = world.reset_controller(self.controller, range(n), self._qpos, self._qvel,
-                                        schedules, seeds)  # fmt: skip
+        with self._lock:
+            return self._run(weights, mean, std, schedules, seeds, log, steps)
+
+    def _run(self, weights, mean, std, schedules, seeds, log, steps) -> RolloutResult:
+        n, loop = self.nsim, self.loop
+        report = loop.reset(schedules, seeds)
         # The first action, from the first observation, without a reward.
         ctrl = self.controller.act_policy(weights, mean, std)
+        policy = (weights, mean, std)
 
         returns = np.zeros(n)
         lengths = np.zeros(n, dtype=np.int64)
-        running = ~report["terminated"]  # the controller's flags are sticky
         seen = [report["observation"]]
         logs = {"observation": [], "reward": [], "flight": [], "base_position": []} if log else None
         for _ in range(steps):
-            ids = np.flatnonzero(running)
-            if ids.size == 0:
+            running = ~report["terminated"]  # the controller's flags are sticky
+            if not running.any():
                 break
-            self._ctrl[ids] = ctrl[ids]
-            world.push(self._xfrc, running & ~report["flight"])
-            unstable = self._step(ids)
-            qpos = self._qpos.copy()
-            qpos[unstable] = np.nan
-            report, ctrl = self.controller.step_policy(qpos, self._qvel, weights, mean, std)
+            report, ctrl = loop.step(ctrl, policy)
             returns[running] += report["reward"][running]
             lengths[running] += 1
             seen.append(report["observation"][running])
-            running = ~report["terminated"]
             if logs is not None:
                 logs["observation"].append(report["observation"])
                 logs["reward"].append(report["reward"])
                 logs["flight"].append(report["flight"])
-                logs["base_position"].append(self._qpos[:, :3].copy())
+                logs["base_position"].append(self.simulations.qpos[:, :3].copy())
         return RolloutResult(
             returns=returns,
             lengths=lengths,
@@ -140,16 +161,3 @@ class BatchRollout:
             observations_seen=np.concatenate(seen),
             logs=None if logs is None else {k: np.stack(v) for k, v in logs.items()},
         )
-
-    def _step(self, ids: np.ndarray) -> np.ndarray:
-        """Steps the simulations ``ids``; returns a (nsim,) mask of those that
-        MuJoCo found unstable (they are reported as diverged)."""
-        unstable = np.zeros(self.nsim, dtype=bool)
-        counts = self.batch.warning[:, UNSTABLE, 0]  # (nsim, 3) warning counts
-        before = counts.sum(axis=1)
-        try:
-            self.batch.step(ids, nstep=self.world.substeps)
-        except mujoco.batch.SimulationError as error:
-            unstable[error.ids] = True
-        unstable |= self.batch.warning[:, UNSTABLE, 0].sum(axis=1) > before
-        return unstable

@@ -8,7 +8,7 @@
 //! toe-A; see [`crate::kinematics`] for why).
 
 use crate::kinematics::{mirror_joints, Side};
-use slip_core::error::{finite, MelpError, Result};
+use slip_core::error::{finite, length, MelpError, Result};
 
 /// Highest total degree of the ankle-transmission polynomial.
 pub const MAX_ANKLE_DEGREE: usize = 8;
@@ -18,15 +18,56 @@ pub const fn ankle_terms(degree: usize) -> usize {
     (degree + 1) * (degree + 2) / 2
 }
 
+/// The monomials of total degree `<= degree` (at most [`MAX_ANKLE_DEGREE`])
+/// of pitch `p` and roll `r` into `out` (`ankle_terms(degree)` entries), in
+/// the order `1, p, r, p², p r, r², p³, p² r, p r², r³, ...`: for each total
+/// degree `k = 0..=degree`, `p^(k-j) r^j` for `j = 0..=k`, each power a
+/// product of repeated multiplications. The one statement of this order:
+/// the fit in Python (`melp.digit.kinematics`) uses it through the bindings.
+pub fn monomials(p: f64, r: f64, degree: usize, out: &mut [f64]) {
+    assert!(degree <= MAX_ANKLE_DEGREE && out.len() == ankle_terms(degree));
+    let mut p_pow = [1.0; MAX_ANKLE_DEGREE + 1];
+    let mut r_pow = [1.0; MAX_ANKLE_DEGREE + 1];
+    for k in 1..=degree {
+        p_pow[k] = p_pow[k - 1] * p;
+        r_pow[k] = r_pow[k - 1] * r;
+    }
+    let mut t = 0;
+    for k in 0..=degree {
+        for j in 0..=k {
+            out[t] = p_pow[k - j] * r_pow[j];
+            t += 1;
+        }
+    }
+}
+
+/// The design matrix of a fit: for each sample `(pitch[i], roll[i])` (rad,
+/// finite) the row of its [`monomials`], row-major (`n × ankle_terms(degree)`).
+pub fn monomial_rows(pitch: &[f64], roll: &[f64], degree: usize) -> Result<Vec<f64>> {
+    if degree > MAX_ANKLE_DEGREE {
+        return Err(MelpError::Invalid {
+            name: "degree",
+            message: format!("must be <= {MAX_ANKLE_DEGREE}, got {degree}"),
+        });
+    }
+    length("roll", roll.len(), pitch.len())?;
+    finite("pitch", pitch)?;
+    finite("roll", roll)?;
+    let n_terms = ankle_terms(degree);
+    let mut rows = vec![0.0; pitch.len() * n_terms];
+    for ((p, r), row) in pitch.iter().zip(roll).zip(rows.chunks_exact_mut(n_terms)) {
+        monomials(*p, *r, degree, row);
+    }
+    Ok(rows)
+}
+
 /// The left ankle's transmission: desired toe pitch and roll (rad) to
 /// toe-A and toe-B motor joint targets (rad), a polynomial of total degree
 /// `d` in two variables fitted to the closed-chain model.
 ///
-/// Coefficient row `t` multiplies monomial `t` in the order
-/// `1, p, r, p², p r, r², p³, p² r, p r², r³, ...` (for each total degree
-/// `k = 0..=d`, `p^(k-j) r^j` for `j = 0..=k`), with `p` the pitch and `r`
-/// the roll; column 0 gives toe-A, column 1 toe-B. Inputs are clamped to
-/// the fitted box `pitch_range` × `roll_range` first.
+/// Coefficient row `t` multiplies monomial `t` of [`monomials`], with `p`
+/// the pitch and `r` the roll; column 0 gives toe-A, column 1 toe-B.
+/// Inputs are clamped to the fitted box `pitch_range` × `roll_range` first.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AnkleTransmission {
     degree: usize,
@@ -94,21 +135,13 @@ impl AnkleTransmission {
     pub fn motor_targets(&self, pitch: f64, roll: f64) -> [f64; 2] {
         let p = pitch.clamp(self.pitch_range[0], self.pitch_range[1]);
         let r = roll.clamp(self.roll_range[0], self.roll_range[1]);
-        let mut p_pow = [1.0; MAX_ANKLE_DEGREE + 1];
-        let mut r_pow = [1.0; MAX_ANKLE_DEGREE + 1];
-        for k in 1..=self.degree {
-            p_pow[k] = p_pow[k - 1] * p;
-            r_pow[k] = r_pow[k - 1] * r;
-        }
+        let mut terms = [0.0; ankle_terms(MAX_ANKLE_DEGREE)];
+        let terms = &mut terms[..ankle_terms(self.degree)];
+        monomials(p, r, self.degree, terms);
         let mut out = [0.0; 2];
-        let mut t = 0;
-        for k in 0..=self.degree {
-            for j in 0..=k {
-                let monomial = p_pow[k - j] * r_pow[j];
-                out[0] += self.coefficients[t][0] * monomial;
-                out[1] += self.coefficients[t][1] * monomial;
-                t += 1;
-            }
+        for (c, m) in self.coefficients.iter().zip(terms.iter()) {
+            out[0] += c[0] * m;
+            out[1] += c[1] * m;
         }
         out
     }
@@ -175,5 +208,24 @@ mod tests {
                 ..
             })
         ));
+    }
+
+    #[test]
+    fn design_rows_are_the_monomials_the_transmission_sums() {
+        let (p, r) = ([0.3, -0.1], [-0.2, 0.4]);
+        let rows = monomial_rows(&p, &r, 2).unwrap();
+        let expected = [
+            [1.0, 0.3, -0.2, 0.3 * 0.3, 0.3 * -0.2, -0.2 * -0.2],
+            [1.0, -0.1, 0.4, -0.1 * -0.1, -0.1 * 0.4, 0.4 * 0.4],
+        ];
+        assert_eq!(rows, expected.concat());
+        let c: Vec<[f64; 2]> = (0..6).map(|t| [t as f64, 1.0 - t as f64]).collect();
+        let t = AnkleTransmission::new(c.clone(), [-1.0, 1.0], [-1.0, 1.0]).unwrap();
+        let [a, b] = t.motor_targets(p[0], r[0]);
+        let dot = |k: usize| rows[..6].iter().zip(&c).map(|(m, c)| m * c[k]).sum::<f64>();
+        assert_eq!([a, b], [dot(0), dot(1)]);
+        assert!(monomial_rows(&p, &r, MAX_ANKLE_DEGREE + 1).is_err());
+        assert!(monomial_rows(&p, &r[..1], 2).is_err());
+        assert!(monomial_rows(&[f64::NAN], &[0.0], 2).is_err());
     }
 }

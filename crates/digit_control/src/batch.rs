@@ -26,6 +26,10 @@ use rayon::prelude::*;
 use slip_core::error::{finite, length, positive, MelpError, Result};
 use slip_core::policy::weighted_sum;
 
+/// Most simulations in one [`BatchController`] (each holds its state and a
+/// hop reference of up to a few thousand samples).
+pub const MAX_NSIM: usize = 4096;
+
 /// The phase controller of a batch of Digit simulations.
 pub struct BatchController {
     config: ControllerConfig,
@@ -46,11 +50,10 @@ impl BatchController {
     ) -> Result<Self> {
         config.validate()?;
         layout.validate()?;
-        if nsim == 0 {
-            return Err(MelpError::InvalidValue {
+        if !(1..=MAX_NSIM).contains(&nsim) {
+            return Err(MelpError::Invalid {
                 name: "nsim",
-                requirement: ">= 1",
-                value: 0.0,
+                message: format!("must be in [1, {MAX_NSIM}], got {nsim}"),
             });
         }
         let sim = Simulation::idle(&config, &layout);
@@ -157,12 +160,22 @@ impl BatchController {
 
     /// Reads the state of every simulation after a control period of
     /// physics: updates the phase, re-plans at touchdown, and reports the
-    /// observation, reward and termination. Simulations whose episode has
-    /// ended are left alone (their report repeats the last observation
-    /// with zero reward).
-    pub fn observe(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<Vec<StepReport>> {
+    /// observation, reward and termination. `diverged[i]` says that the
+    /// simulator found simulation `i` unstable during that period (MuJoCo
+    /// then resets it, so its state is no evidence): its episode ends as
+    /// diverged, as it does when its state is non-finite or exploding
+    /// (`|qpos| > 1e3`, `|qvel| > 1e4`). Simulations whose episode has ended
+    /// are left alone (their report repeats the last observation with zero
+    /// reward).
+    pub fn observe(
+        &mut self,
+        qpos: &[f64],
+        qvel: &[f64],
+        diverged: &[bool],
+    ) -> Result<Vec<StepReport>> {
         let n = self.sims.len();
         self.check_state(qpos, qvel, n)?;
+        length("diverged", diverged.len(), n)?;
         let (nq, nv) = (self.layout.nq, self.layout.nv);
         let (config, legs, layout) = (&self.config, &self.legs, &self.layout);
         Ok(self
@@ -170,7 +183,8 @@ impl BatchController {
             .par_iter_mut()
             .zip(qpos.par_chunks(nq))
             .zip(qvel.par_chunks(nv))
-            .map(|((sim, qpos), qvel)| {
+            .zip(diverged.par_iter())
+            .map(|(((sim, qpos), qvel), &unstable)| {
                 if sim.done {
                     return observation::frozen(sim);
                 }
@@ -178,7 +192,7 @@ impl BatchController {
                 sim.time = sim.steps as f64 * config.control_dt;
                 let exploded =
                     |v: &[f64], bound: f64| v.iter().any(|x| !x.is_finite() || x.abs() > bound);
-                if exploded(qpos, 1e3) || exploded(qvel, 1e4) {
+                if unstable || exploded(qpos, 1e3) || exploded(qvel, 1e4) {
                     sim.done = true;
                     sim.diverged = true;
                     let mut report = observation::frozen(sim);
@@ -204,11 +218,15 @@ impl BatchController {
                 finite("actions", a)?;
             }
         }
-        Ok(self.controls(|i, _| std::array::from_fn(|j| actions[i * N_ACT + j])))
+        self.controls("actions", |i, _| {
+            std::array::from_fn(|j| actions[i * N_ACT + j])
+        })
     }
 
     /// Motor controls with each simulation's own policy: `weights` holds
-    /// `nsim` row-major 14 × 14 matrices, applied to `(s - mean) / std`.
+    /// `nsim` row-major 14 × 14 matrices, applied to `(s - mean) / std`. A
+    /// policy whose action is not finite is an error naming `weights`, and
+    /// changes nothing.
     pub fn act_policy(&mut self, weights: &[f64], mean: &[f64], std: &[f64]) -> Result<Vec<f64>> {
         length("weights", weights.len(), self.sims.len() * N_ACT * N_OBS)?;
         finite("weights", weights)?;
@@ -218,31 +236,46 @@ impl BatchController {
         for &s in std {
             positive("std", s)?;
         }
-        Ok(self.controls(|i, observation| {
+        self.controls("weights", |i, observation| {
             let w = &weights[i * N_ACT * N_OBS..(i + 1) * N_ACT * N_OBS];
             std::array::from_fn(|r| {
                 weighted_sum(&w[r * N_OBS..(r + 1) * N_OBS], observation, mean, std)
             })
-        }))
+        })
     }
 
+    /// The actions of the running simulations (`action_of(i, observation)`),
+    /// checked finite (an error names `source`), then their motor controls.
     fn controls(
         &mut self,
+        source: &'static str,
         action_of: impl Fn(usize, &[f64; N_OBS]) -> [f64; N_ACT] + Sync,
-    ) -> Vec<f64> {
+    ) -> Result<Vec<f64>> {
+        let actions: Vec<Option<[f64; N_ACT]>> = self
+            .sims
+            .par_iter()
+            .enumerate()
+            .map(|(i, sim)| (!sim.done).then(|| action_of(i, &sim.observation)))
+            .collect();
+        let bad = |a: &Option<[f64; N_ACT]>| a.is_some_and(|a| a.iter().any(|v| !v.is_finite()));
+        if let Some(i) = actions.iter().position(bad) {
+            return Err(MelpError::Invalid {
+                name: source,
+                message: format!("the action of simulation {i} is not finite"),
+            });
+        }
         let nu = self.layout.nu;
         let mut ctrl = vec![0.0; self.sims.len() * nu];
         let (config, legs, ankle, layout) = (&self.config, &self.legs, &self.ankle, &self.layout);
         ctrl.par_chunks_mut(nu)
             .zip(self.sims.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (ctrl, sim))| {
-                if sim.done {
-                    return;
+            .zip(actions.par_iter())
+            .for_each(|((ctrl, sim), action)| {
+                if let Some(action) = action {
+                    sim.action = *action;
+                    control::control(config, legs, ankle, layout, sim, ctrl);
                 }
-                sim.action = action_of(i, &sim.observation);
-                control::control(config, legs, ankle, layout, sim, ctrl);
             });
-        ctrl
+        Ok(ctrl)
     }
 }

@@ -5,12 +5,33 @@
 use serde::{Deserialize, Serialize};
 use slip_core::error::{finite, positive, MelpError, Result};
 
+/// Longest control period (s): 10 Hz. Longer ones are not a controller of a
+/// hopping robot, and would ask the simulator for unbounded work per step.
+pub const MAX_CONTROL_DT: f64 = 0.1;
+/// Shortest sampling period (s) of the SLIP hop reference.
+pub const MIN_REFERENCE_DT: f64 = 1e-5;
+/// Largest magnitude of either `jump_height` term (m, m per m/s).
+pub const MAX_JUMP_HEIGHT: f64 = 1.0;
+
+/// `Ok(())` when `value` is finite and in `[lo, hi]`.
+pub(crate) fn within(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<()> {
+    if value.is_finite() && (lo..=hi).contains(&value) {
+        Ok(())
+    } else {
+        Err(MelpError::Invalid {
+            name,
+            message: format!("must be finite and in [{lo}, {hi}], got {value}"),
+        })
+    }
+}
+
 /// The controller's constants; the paper leaves most unspecified, so
 /// these are this project's documented choices.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
     /// Control period (s): observation, policy and PD run at `1 / control_dt`.
+    /// At most [`MAX_CONTROL_DT`].
     pub control_dt: f64,
     /// `S^p` of hip roll, hip pitch, knee (N m per unit action), eqs. (6)–(7).
     pub torque_scale_p: [f64; 3],
@@ -41,14 +62,16 @@ pub struct ControllerConfig {
     pub initial_stiffness: f64,
     /// Desired jump height (m above the touchdown height) at zero speed and
     /// its growth per m/s of heading speed (paper: 0.04 m at 0, 0.15 m at
-    /// 0.52 m/s).
+    /// 0.52 m/s); each at most [`MAX_JUMP_HEIGHT`] in magnitude.
     pub jump_height: [f64; 2],
     /// Shin-spring compression (rad) that marks a touchdown; below it both
     /// legs count as unloaded (needed for liftoff).
     pub touchdown_deflection: f64,
     /// Shortest stance and flight phases (s) before a phase change counts.
     pub min_phase_time: f64,
-    /// Sampling period (s) of the SLIP hop reference.
+    /// Sampling period (s) of the SLIP hop reference, in
+    /// [[`MIN_REFERENCE_DT`], [`MAX_CONTROL_DT`]] (it bounds the samples of a
+    /// hop: a few seconds of hop at most, see [`MAX_JUMP_HEIGHT`]).
     pub reference_dt: f64,
     /// Reward kernel weights `w_1..w_4` (roll, pitch, yaw error, hop
     /// velocity error; 1/rad², 1/rad², 1/rad², s²/m²) and the flight bonus.
@@ -93,6 +116,16 @@ impl ControllerConfig {
     /// Every field in its domain; the error names the first one that is not.
     pub fn validate(&self) -> Result<()> {
         positive("control_dt", self.control_dt)?;
+        within("control_dt", self.control_dt, 0.0, MAX_CONTROL_DT)?;
+        within(
+            "reference_dt",
+            self.reference_dt,
+            MIN_REFERENCE_DT,
+            MAX_CONTROL_DT,
+        )?;
+        for &h in &self.jump_height {
+            within("jump_height", h, -MAX_JUMP_HEIGHT, MAX_JUMP_HEIGHT)?;
+        }
         let groups: [(&'static str, &[f64]); 13] = [
             ("torque_scale_p", &self.torque_scale_p),
             ("torque_scale_v", &self.torque_scale_v),
@@ -156,5 +189,37 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("control_dt"));
+    }
+
+    #[test]
+    fn periods_and_heights_are_bounded() {
+        for config in [
+            ControllerConfig {
+                control_dt: 1e6,
+                ..ControllerConfig::default()
+            },
+            ControllerConfig {
+                reference_dt: 1e-12,
+                ..ControllerConfig::default()
+            },
+            ControllerConfig {
+                jump_height: [0.04, 1e9],
+                ..ControllerConfig::default()
+            },
+        ] {
+            assert!(config.validate().is_err(), "{config:?}");
+        }
+        let error = ControllerConfig {
+            control_dt: 1e6,
+            ..ControllerConfig::default()
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
+        assert!(
+            error.contains("control_dt") && error.contains("0.1"),
+            "{error}"
+        );
+        assert!(ControllerConfig::default().validate().is_ok());
     }
 }

@@ -30,6 +30,7 @@
 //!
 //! # Mirroring (the right leg)
 //! Digit's right limbs are the left ones mirrored in the base's x-z plane
+//! ([`crate::mirror`])
 //! (`S = diag(1, -1, 1)`): positions `S p`, orientations `S R S`, joint
 //! axes `S a`. A rotation mirrors as `S rot(a, θ) S = rot(S a, -θ)` (S is a
 //! reflection, det S = -1), so a right joint at angle `-θ` is the mirror
@@ -39,6 +40,8 @@
 //! (every joint, the hip yaw included). The same holds for the ankle
 //! ([`crate::ankle`]). The `*_for(Side, ..)` methods apply it.
 
+use crate::mirror::HINGE_SIGN;
+pub use crate::mirror::{mirror_joints, mirror_target};
 use nalgebra::{Matrix3, Quaternion, Rotation3, Unit, UnitQuaternion, Vector3};
 use slip_core::error::{finite, MelpError, Result};
 
@@ -64,20 +67,6 @@ pub const MAX_TARSUS_COEFFICIENTS: usize = 16;
 pub enum Side {
     Left,
     Right,
-}
-
-/// The mirror image `[x, -y, z]` of a point in the base's x-z plane: a
-/// right-foot target as the left-leg target it mirrors (and back).
-pub fn mirror_target(p: &[f64; 3]) -> [f64; 3] {
-    [p[0], -p[1], p[2]]
-}
-
-/// The joint angles of the mirror-image limb: `-q`, every entry (right
-/// joint angles are the negatives of the mirrored left ones in Digit's
-/// model). Works for leg joints `[roll, yaw, pitch, knee]` and for ankle
-/// pairs alike.
-pub fn mirror_joints<const N: usize>(q: &[f64; N]) -> [f64; N] {
-    q.map(|v| -v)
 }
 
 /// The numbers of a left leg's chain, in SI units and radians.
@@ -372,7 +361,11 @@ impl LegKinematics {
         match side {
             Side::Left => self.inverse(target, hip_yaw, guess),
             Side::Right => {
-                let s = self.inverse(&mirror_target(target), -hip_yaw, &mirror_joints(guess));
+                let s = self.inverse(
+                    &mirror_target(target),
+                    HINGE_SIGN * hip_yaw,
+                    &mirror_joints(guess),
+                );
                 IkSolution {
                     q: mirror_joints(&s.q),
                     ..s

@@ -4,6 +4,7 @@
 //! the controller needs. Built by name from a model in
 //! `melp.digit.controller.robot_layout`.
 
+use crate::mirror::HINGE_SIGN;
 use serde::{Deserialize, Serialize};
 use slip_core::error::{finite, length, positive, MelpError, Result};
 
@@ -57,7 +58,7 @@ pub const TOE_B: usize = 9;
 
 /// Sign that maps each leg's (left, right) joint angles to the left leg's
 /// convention (right joints are the negated mirror of the left ones).
-pub const LEG_SIGN: [f64; 2] = [1.0, -1.0];
+pub const LEG_SIGN: [f64; 2] = [1.0, HINGE_SIGN];
 
 impl RobotLayout {
     /// Every index within the model's arrays, lengths that agree, finite

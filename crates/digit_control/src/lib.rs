@@ -1,8 +1,8 @@
 //! Digit's MELP controller: everything that knows of the robot.
 //!
 //! - the policy's interface ([`spaces`]: observation and action names,
-//!   mirror parities) and where the robot lives in MuJoCo's arrays
-//!   ([`layout`]);
+//!   mirror parities), the left–right mirror itself ([`mirror`]) and where
+//!   the robot lives in MuJoCo's arrays ([`layout`]);
 //! - the leg's kinematics and its inverse ([`kinematics`]) and the ankle
 //!   transmission ([`ankle`]);
 //! - the phase controller: its constants ([`config`]), the phase machine
@@ -28,6 +28,7 @@ pub mod flight;
 pub mod frames;
 pub mod kinematics;
 pub mod layout;
+pub mod mirror;
 pub mod observation;
 pub mod phase;
 pub mod reference;

@@ -4,11 +4,16 @@
 //! observation noise, randomised scale factors, weakened motors), the
 //! reward of eq. (13) and the termination.
 
-use crate::config::ControllerConfig;
+use crate::config::{within, ControllerConfig};
 use crate::spaces::N_OBS;
 use serde::{Deserialize, Serialize};
 use slip_core::ars::{gaussian, uniform};
 use slip_core::error::{finite, positive, MelpError, Result};
+
+/// Largest commanded speed (m/s), heading or lateral, ramped or not.
+pub const MAX_COMMAND_SPEED: f64 = 10.0;
+/// Largest observation noise (standard deviation, observation units).
+pub const MAX_OBS_NOISE: f64 = 1.0;
 
 /// The user's commands: heading velocity (m/s, along the commanded
 /// heading), lateral velocity (m/s, to the left) and heading yaw (rad).
@@ -66,6 +71,13 @@ impl CommandSchedule {
                 self.yaw_period,
             ],
         )?;
+        for (name, v) in [
+            ("command.heading_velocity", c.heading_velocity),
+            ("command.lateral_velocity", c.lateral_velocity),
+            ("velocity_max", self.velocity_max),
+        ] {
+            within(name, v, -MAX_COMMAND_SPEED, MAX_COMMAND_SPEED)?;
+        }
         if self.velocity_step != 0.0 {
             positive("velocity_period", self.velocity_period)?;
         }
@@ -108,7 +120,7 @@ impl CommandSchedule {
 #[serde(deny_unknown_fields, default)]
 pub struct EpisodeOptions {
     /// Standard deviation of the Gaussian noise added to every observation
-    /// but the bias (in the observation's units).
+    /// but the bias (in the observation's units), in `[0, MAX_OBS_NOISE]`.
     pub obs_noise: f64,
     /// The phase controller's scale factors are multiplied by factors drawn
     /// uniformly in `[1 - r, 1 + r]` at reset.
@@ -133,14 +145,7 @@ impl Default for EpisodeOptions {
 impl EpisodeOptions {
     /// Every field in its domain; the error names the first one that is not.
     pub fn validate(&self) -> Result<()> {
-        finite("obs_noise", &[self.obs_noise])?;
-        if self.obs_noise < 0.0 {
-            return Err(MelpError::InvalidValue {
-                name: "obs_noise",
-                requirement: ">= 0",
-                value: self.obs_noise,
-            });
-        }
+        within("obs_noise", self.obs_noise, 0.0, MAX_OBS_NOISE)?;
         if !(0.0..1.0).contains(&self.randomize_scales) {
             return Err(MelpError::InvalidValue {
                 name: "randomize_scales",

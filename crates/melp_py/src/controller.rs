@@ -1,25 +1,72 @@
-//! Bindings of `digit_control`: the MELP phase controller of a
-//! batch of Digit simulations. Structured inputs (layout, configuration,
-//! command schedules, episode options) cross as JSON text, so unknown or
-//! ill-typed fields are rejected by name.
+//! Bindings of `digit_control`: the MELP phase controller of a batch of
+//! Digit simulations. Structured inputs (layout, configuration, command
+//! schedules, episode options) cross as dicts, converted field by field
+//! ([`crate::fields`]), so an error names the option; every call runs under
+//! the panic guard ([`run`]).
 
 use crate::convert::{floats, matrix, run, to_numpy, value_error, vector};
+use crate::fields::{config_dict, Field};
 use crate::kinematics::{AnkleTransmission, LegKinematics};
 use digit_control::{self as core, Command, Phase, StepReport, N_ACT, N_OBS};
-use numpy::PyArrayDyn;
+use numpy::{PyArrayDyn, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use serde::de::DeserializeOwned;
 
-fn from_json<T: DeserializeOwned>(name: &str, text: &str) -> PyResult<T> {
-    serde_json::from_str(text).map_err(|e| PyValueError::new_err(format!("{name}: {e}")))
+/// The controller's constants: `overrides` (a dict of some of them, or
+/// None) on the defaults, checked; an unknown name, a wrong type or a value
+/// out of its domain is a ValueError naming the option.
+fn checked_config(overrides: Option<&Bound<'_, PyAny>>) -> PyResult<core::ControllerConfig> {
+    let config = match overrides {
+        Some(o) if !o.is_none() => core::ControllerConfig::extract_field(o, "controller")?,
+        _ => core::ControllerConfig::default(),
+    };
+    config.validate().map_err(value_error)?;
+    Ok(config)
 }
 
-/// The default controller configuration as JSON.
+/// The default controller configuration, a dict.
 #[pyfunction]
-fn default_controller_config() -> String {
-    serde_json::to_string(&core::ControllerConfig::default()).expect("the configuration serializes")
+fn default_controller_config(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    config_dict(py, &core::ControllerConfig::default())
+}
+
+/// The full, checked controller configuration from a dict of overrides.
+#[pyfunction]
+#[pyo3(signature = (overrides = None))]
+fn controller_config<'py>(
+    py: Python<'py>,
+    overrides: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    config_dict(py, &checked_config(overrides)?)
+}
+
+/// Checks per-episode options (a dict: obs_noise, randomize_scales,
+/// torque_limit_scale, seed); a ValueError names the first bad one
+/// (`name.field` in a type error).
+#[pyfunction]
+#[pyo3(signature = (options, name = "options"))]
+fn check_episode_options(options: &Bound<'_, PyAny>, name: &str) -> PyResult<()> {
+    core::EpisodeOptions::extract_field(options, name)?
+        .validate()
+        .map_err(value_error)
+}
+
+/// The (nsim,) mask of simulations the simulator found unstable (None: none).
+fn diverged_mask(mask: Option<PyReadonlyArray1<'_, bool>>, nsim: usize) -> PyResult<Vec<bool>> {
+    match mask {
+        None => Ok(vec![false; nsim]),
+        Some(m) => {
+            let m = m.as_array();
+            if m.len() != nsim {
+                return Err(PyValueError::new_err(format!(
+                    "diverged must have shape ({nsim},), got ({},)",
+                    m.len()
+                )));
+            }
+            Ok(m.to_vec())
+        }
+    }
 }
 
 /// The phase controller of `nsim` Digit simulations (see melp.digit.controller).
@@ -77,22 +124,26 @@ fn reports_dict<'py>(py: Python<'py>, reports: &[StepReport]) -> PyResult<Bound<
 
 #[pymethods]
 impl BatchController {
-    /// `layout_json`: the RobotLayout; `config_json`: a full or partial
-    /// ControllerConfig (missing fields take their defaults).
+    /// `layout`: the RobotLayout (a dict); `config`: a dict of controller
+    /// constants to override (missing ones take their defaults).
     #[new]
-    #[pyo3(signature = (layout_json, legs, ankle, nsim, config_json = "{}"))]
+    #[pyo3(signature = (layout, legs, ankle, nsim, config = None))]
     fn new(
-        layout_json: &str,
+        py: Python<'_>,
+        layout: &Bound<'_, PyAny>,
         legs: &LegKinematics,
         ankle: &AnkleTransmission,
-        nsim: usize,
-        config_json: &str,
+        nsim: &Bound<'_, PyAny>,
+        config: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let layout = from_json("layout", layout_json)?;
-        let config = from_json("config", config_json)?;
-        core::BatchController::new(config, layout, legs.0.clone(), ankle.0.clone(), nsim)
-            .map(Self)
-            .map_err(value_error)
+        let layout = core::RobotLayout::extract_field(layout, "layout")?;
+        let nsim = usize::extract_field(nsim, "nsim")?;
+        let config = checked_config(config)?;
+        let (legs, ankle) = (legs.0.clone(), ankle.0.clone());
+        run(py, None, || {
+            core::BatchController::new(config, layout, legs, ankle, nsim)
+        })
+        .map(Self)
     }
 
     #[getter]
@@ -100,64 +151,72 @@ impl BatchController {
         self.0.nsim()
     }
 
-    /// The configuration in force, as JSON.
+    /// The configuration in force, a dict.
     #[getter]
-    fn config_json(&self) -> String {
-        serde_json::to_string(self.0.config()).expect("the configuration serializes")
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        config_dict(py, self.0.config())
     }
 
-    /// Starts episodes in `sims` from rows of `qpos` / `qvel`; `schedules_json`
-    /// and `options_json` are JSON lists (one CommandSchedule and one
+    /// Starts episodes in `sims` from rows of `qpos` / `qvel`; `schedules`
+    /// and `options` are lists of dicts (one CommandSchedule and one
     /// EpisodeOptions per listed simulation). Returns their first reports.
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
-        sims: Vec<usize>,
+        sims: &Bound<'py, PyAny>,
         qpos: &Bound<'py, PyAny>,
         qvel: &Bound<'py, PyAny>,
-        schedules_json: &str,
-        options_json: &str,
+        schedules: &Bound<'py, PyAny>,
+        options: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let sims = Vec::<usize>::extract_field(sims, "sims")?;
         let (_, _, qpos) = matrix("qpos", qpos, None)?;
         let (_, _, qvel) = matrix("qvel", qvel, None)?;
-        let schedules: Vec<core::CommandSchedule> = from_json("schedules", schedules_json)?;
-        let options: Vec<core::EpisodeOptions> = from_json("options", options_json)?;
-        let reports = self
-            .0
-            .reset(&sims, &qpos, &qvel, &schedules, &options)
-            .map_err(value_error)?;
+        let schedules = Vec::<core::CommandSchedule>::extract_field(schedules, "schedules")?;
+        let options = Vec::<core::EpisodeOptions>::extract_field(options, "options")?;
+        let controller = &mut self.0;
+        let reports = run(py, None, || {
+            controller.reset(&sims, &qpos, &qvel, &schedules, &options)
+        })?;
         reports_dict(py, &reports)
     }
 
     /// Holds a new command in simulation `sim` from now on.
     fn set_command(
         &mut self,
-        sim: usize,
-        heading_velocity: f64,
-        lateral_velocity: f64,
-        heading_yaw: f64,
+        py: Python<'_>,
+        sim: &Bound<'_, PyAny>,
+        heading_velocity: &Bound<'_, PyAny>,
+        lateral_velocity: &Bound<'_, PyAny>,
+        heading_yaw: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
+        let sim = usize::extract_field(sim, "sim")?;
         let command = Command {
-            heading_velocity,
-            lateral_velocity,
-            heading_yaw,
+            heading_velocity: f64::extract_field(heading_velocity, "heading_velocity")?,
+            lateral_velocity: f64::extract_field(lateral_velocity, "lateral_velocity")?,
+            heading_yaw: f64::extract_field(heading_yaw, "heading_yaw")?,
         };
-        self.0.set_command(sim, command).map_err(value_error)
+        let controller = &mut self.0;
+        run(py, None, || controller.set_command(sim, command))
     }
 
     /// Reads the state of every simulation (`qpos` (nsim, nq), `qvel` (nsim,
     /// nv)) after a control period: phases, re-planning, observations,
-    /// rewards, terminations.
+    /// rewards, terminations. `diverged` (nsim,) bool: the simulations the
+    /// simulator found unstable in that period (their episodes end).
+    #[pyo3(signature = (qpos, qvel, diverged = None))]
     fn observe<'py>(
         &mut self,
         py: Python<'py>,
         qpos: &Bound<'py, PyAny>,
         qvel: &Bound<'py, PyAny>,
+        diverged: Option<PyReadonlyArray1<'py, bool>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let (_, _, qpos) = matrix("qpos", qpos, None)?;
         let (_, _, qvel) = matrix("qvel", qvel, None)?;
+        let diverged = diverged_mask(diverged, self.0.nsim())?;
         let controller = &mut self.0;
-        let reports = run(py, None, || controller.observe(&qpos, &qvel))?;
+        let reports = run(py, None, || controller.observe(&qpos, &qvel, &diverged))?;
         reports_dict(py, &reports)
     }
 
@@ -194,7 +253,8 @@ impl BatchController {
     /// Observes (as `observe`) then acts with each simulation's policy
     /// (`weights` (nsim, 14, 14) on `(s - mean) / std`): one parallel call
     /// per control step. Returns `(reports, ctrl)`.
-    #[pyo3(signature = (qpos, qvel, weights, mean = None, std = None))]
+    #[pyo3(signature = (qpos, qvel, weights, mean = None, std = None, diverged = None))]
+    #[allow(clippy::too_many_arguments)]
     fn step_policy<'py>(
         &mut self,
         py: Python<'py>,
@@ -203,14 +263,16 @@ impl BatchController {
         weights: &Bound<'py, PyAny>,
         mean: Option<&Bound<'py, PyAny>>,
         std: Option<&Bound<'py, PyAny>>,
+        diverged: Option<PyReadonlyArray1<'py, bool>>,
     ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyArrayDyn<f64>>)> {
         let (_, _, qpos) = matrix("qpos", qpos, None)?;
         let (_, _, qvel) = matrix("qvel", qvel, None)?;
         let (weights, mean, std) = self.policy_inputs(weights, mean, std)?;
         let nsim = self.0.nsim();
+        let diverged = diverged_mask(diverged, nsim)?;
         let controller = &mut self.0;
         let (reports, ctrl) = run(py, None, || {
-            let reports = controller.observe(&qpos, &qvel)?;
+            let reports = controller.observe(&qpos, &qvel, &diverged)?;
             let ctrl = controller.act_policy(&weights, &mean, &std)?;
             Ok((reports, ctrl))
         })?;
@@ -246,6 +308,13 @@ impl BatchController {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<BatchController>()?;
     m.add_function(wrap_pyfunction!(default_controller_config, m)?)?;
+    m.add_function(wrap_pyfunction!(controller_config, m)?)?;
+    m.add_function(wrap_pyfunction!(check_episode_options, m)?)?;
+    m.add("MAX_NSIM", core::batch::MAX_NSIM)?;
+    m.add("MAX_CONTROL_DT", core::config::MAX_CONTROL_DT)?;
+    m.add("MIRROR_POLAR_SIGN", core::mirror::POLAR_SIGN.to_vec())?;
+    m.add("MIRROR_AXIAL_SIGN", core::mirror::AXIAL_SIGN.to_vec())?;
+    m.add("MIRROR_HINGE_SIGN", core::mirror::HINGE_SIGN)?;
     m.add("OBSERVATION_NAMES", core::OBSERVATION_NAMES.to_vec())?;
     m.add("ACTION_NAMES", core::ACTION_NAMES.to_vec())?;
     m.add("OBSERVATION_PARITY", core::OBSERVATION_PARITY.to_vec())?;

@@ -1,7 +1,11 @@
 //! Bindings of `digit_control::kinematics` and `digit_control::ankle`.
 
+use crate::convert::run;
 use crate::convert::{matrix, to_numpy, value_error, vector};
-use digit_control::ankle::AnkleTransmission as CoreAnkle;
+use crate::fields::Field;
+use digit_control::ankle::{
+    ankle_terms, monomial_rows, AnkleTransmission as CoreAnkle, MAX_ANKLE_DEGREE,
+};
 use digit_control::kinematics::{self as core, Side};
 use numpy::PyArrayDyn;
 use pyo3::exceptions::PyValueError;
@@ -185,7 +189,26 @@ impl AnkleTransmission {
     }
 }
 
+/// The design matrix (n, n_terms) of the ankle polynomial of total degree
+/// `degree` at samples `pitch`, `roll` (n,) (rad): the monomial order of
+/// `AnkleTransmission`, from the one statement of it in the core.
+#[pyfunction]
+fn ankle_monomials<'py>(
+    py: Python<'py>,
+    pitch: &Bound<'py, PyAny>,
+    roll: &Bound<'py, PyAny>,
+    degree: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let pitch = vector("pitch", pitch, None)?;
+    let roll = vector("roll", roll, None)?;
+    let degree = usize::extract_field(degree, "degree")?;
+    let rows = run(py, None, || monomial_rows(&pitch, &roll, degree))?;
+    Ok(to_numpy(py, &[pitch.len(), ankle_terms(degree)], rows))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(ankle_monomials, m)?)?;
+    m.add("MAX_ANKLE_DEGREE", MAX_ANKLE_DEGREE)?;
     m.add_class::<LegKinematics>()?;
     m.add_class::<AnkleTransmission>()?;
     Ok(())

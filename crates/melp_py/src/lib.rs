@@ -8,6 +8,7 @@
 mod ars;
 mod controller;
 mod convert;
+mod fields;
 mod kinematics;
 mod policy;
 mod slip;

@@ -86,15 +86,15 @@ def run(nsim: int = NSIM, threads: int | None = None) -> dict:
             batch.step(nstep=substeps)
 
     lengths, physics = [], [0.0]
-    step_physics = rollout._step
+    step_physics = rollout.simulations.step
 
-    def timed_step(ids):  # the closed loop's physics, to split its time
+    def timed_step(ids, nstep):  # the closed loop's physics, to split its time
         start = time.perf_counter()
-        unstable = step_physics(ids)
+        unstable = step_physics(ids, nstep)
         physics[0] += time.perf_counter() - start
         return unstable
 
-    rollout._step = timed_step
+    rollout.simulations.step = timed_step
 
     def closed_loop():
         physics[0] = 0.0

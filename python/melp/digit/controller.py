@@ -10,24 +10,27 @@
 ``qpos``/``qvel`` and writes each motor in ``ctrl``; the leg kinematics and the
 ankle transmission are fitted to the model (:mod:`melp.digit.kinematics`).
 Controller constants (:data:`DEFAULT_CONFIG`, documented in
-``digit_control::config::ControllerConfig``) can be overridden by name.
+``digit_control::config::ControllerConfig``) can be overridden by name. The
+layout, the constants, the command schedules and the episode options cross
+into Rust as dicts, checked there field by field (the one place of their
+checks): an error names the option.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from typing import Any
 
 import mujoco
 
-from melp._core import BatchController, default_controller_config
+from melp import _core
+from melp._core import BatchController
 
 from . import figures as fig
 from .kinematics import ankle_transmission, leg_kinematics
 from .model import SIDES
 
-DEFAULT_CONFIG: dict[str, Any] = json.loads(default_controller_config())
+DEFAULT_CONFIG: dict[str, Any] = _core.default_controller_config()
 """The controller's constants (SI units, rad), by name."""
 
 LEG_JOINT_ORDER = (
@@ -96,13 +99,10 @@ def robot_layout(model: mujoco.MjModel) -> dict[str, Any]:
 
 
 def controller_config(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """:data:`DEFAULT_CONFIG` with ``overrides``; an unknown name is a ValueError."""
-    config = dict(DEFAULT_CONFIG)
-    for name, value in (overrides or {}).items():
-        if name not in config:
-            raise ValueError(f"unknown controller option {name!r}; known: {sorted(config)}")
-        config[name] = value
-    return config
+    """:data:`DEFAULT_CONFIG` with ``overrides``, checked by the controller: an
+    unknown name, a wrong type or a value out of its domain is a ValueError
+    naming the option."""
+    return _core.controller_config(dict(overrides or {}))
 
 
 def make_controller(
@@ -110,9 +110,9 @@ def make_controller(
 ) -> BatchController:
     """The phase controller of ``nsim`` simulations of ``model``."""
     return BatchController(
-        json.dumps(robot_layout(model)),
+        robot_layout(model),
         leg_kinematics(model),
         ankle_transmission(model),
         nsim,
-        json.dumps(controller_config(config)),
+        dict(config or {}),
     )

@@ -284,7 +284,7 @@ class AnkleFit:
     """``[A, B](pitch, roll)`` = monomials @ ``coefficients``, for the left ankle.
 
     Monomial order: for each total degree ``k = 0..degree``, ``pitch**(k-j) *
-    roll**j`` for ``j = 0..k`` (that of ``melp._core.AnkleTransmission``).
+    roll**j`` for ``j = 0..k``, as :func:`ankle_monomials` (the core's) gives them.
     """
 
     coefficients: np.ndarray  # (n_terms, 2): column 0 toe-A, column 1 toe-B
@@ -297,9 +297,10 @@ class AnkleFit:
 
 
 def ankle_monomials(pitch: np.ndarray, roll: np.ndarray, degree: int) -> np.ndarray:
-    """The design matrix (n, n_terms) of the ankle polynomial (see :class:`AnkleFit`)."""
-    p, r = np.atleast_1d(pitch), np.atleast_1d(roll)
-    return np.stack([p ** (k - j) * r**j for k in range(degree + 1) for j in range(k + 1)], axis=-1)
+    """The design matrix (n, n_terms) of the ankle polynomial (see :class:`AnkleFit`),
+    computed by the core (``melp._core.ankle_monomials``): the one statement of the
+    monomial order, shared with ``AnkleTransmission``."""
+    return _core.ankle_monomials(np.atleast_1d(pitch), np.atleast_1d(roll), degree)
 
 
 def fit_ankle_transmission(model: mujoco.MjModel, degree: int = ANKLE_DEGREE) -> AnkleFit:

@@ -38,11 +38,15 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from melp._core import MIRROR_AXIAL_SIGN, MIRROR_HINGE_SIGN, MIRROR_POLAR_SIGN
+
 from .model import SIDES
 
-_QUAT_SIGN = (1.0, -1.0, 1.0, -1.0)  # (w, x, y, z) -> (w, -x, y, -z)
-_AXIAL_SIGN = (-1.0, 1.0, -1.0)  # angular velocity, a pseudovector
-_POLAR_SIGN = (1.0, -1.0, 1.0)  # positions and linear velocities
+# The signs are the core's (digit_control::mirror), the one statement of the
+# mirror that the controller's parities and leg signs derive from too.
+_AXIAL_SIGN = tuple(MIRROR_AXIAL_SIGN)  # angular velocity, a pseudovector
+_POLAR_SIGN = tuple(MIRROR_POLAR_SIGN)  # positions and linear velocities
+_QUAT_SIGN = (1.0, *_AXIAL_SIGN)  # (w, x, y, z): the vector part is axial
 
 
 @dataclass(frozen=True)
@@ -96,8 +100,8 @@ def _state_maps(model: mujoco.MjModel) -> tuple[_SignedPermutation, _SignedPermu
             raise ValueError(f"joint {name!r} and its mirror image differ in type")
         kq, kv = model.jnt_qposadr[k], model.jnt_dofadr[k]
         if kind == J.mjJNT_HINGE:
-            qsrc[kq], qsign[kq] = qa, -1.0
-            vsrc[kv], vsign[kv] = va, -1.0
+            qsrc[kq], qsign[kq] = qa, MIRROR_HINGE_SIGN
+            vsrc[kv], vsign[kv] = va, MIRROR_HINGE_SIGN
         elif kind == J.mjJNT_BALL:
             qsrc[kq : kq + 4], qsign[kq : kq + 4] = np.arange(qa, qa + 4), _QUAT_SIGN
             vsrc[kv : kv + 3], vsign[kv : kv + 3] = np.arange(va, va + 3), _AXIAL_SIGN
@@ -122,7 +126,7 @@ def _ctrl_map(model: mujoco.MjModel) -> _SignedPermutation:
         ):
             raise ValueError(f"motor {name!r} and its mirror image do not drive mirrored hinges")
         source[b] = a
-    return _SignedPermutation(source, -np.ones(model.nu))
+    return _SignedPermutation(source, np.full(model.nu, MIRROR_HINGE_SIGN))
 
 
 def mirror_state(

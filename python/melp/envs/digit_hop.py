@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 
 from melp._core import ACTION_NAMES, OBSERVATION_NAMES
-from melp.hopping import SCHEDULES, HopOptions, HopWorld, instabilities
+from melp.hopping import HopLoop, HopOptions, HopWorld, SingleSimulation
 
 RESET_OPTIONS = ("command", "schedule")
 
@@ -147,6 +147,7 @@ class DigitHopEnv(gym.Env):
         self.model = self.world.model
         self.data = mujoco.MjData(self.model)
         self.controller = self.world.controller(nsim=1)
+        self._loop = HopLoop(self.world, SingleSimulation(self.model, self.data), self.controller)
         self.render_mode = render_mode
         self.width, self.height = width, height
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (14,), np.float64)
@@ -164,19 +165,10 @@ class DigitHopEnv(gym.Env):
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
             raise ValueError(f"unknown reset options {unknown}; known: {list(RESET_OPTIONS)}")
-        schedule = options.get("schedule", "constant")
-        if schedule not in SCHEDULES:
-            raise ValueError(f"schedule must be one of {SCHEDULES}, got {schedule!r}")
         command = options.get("command", (0.0, 0.0, 0.0))
         episode_seed = self.world.episode_seed(self.np_random)
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:] = self.world.initial_qpos
-        self.data.qvel[:] = self.world.initial_qvel
-        self._report = self.world.reset_controller(
-            self.controller, [0], self.data.qpos[None], self.data.qvel[None],
-            [self.world.schedule(command, schedule, episode_seed)], [episode_seed],
-        )  # fmt: skip
-        mujoco.mj_forward(self.model, self.data)
+        schedule = self.world.schedule(command, options.get("schedule", "constant"), episode_seed)
+        self._report = self._loop.reset([schedule], [episode_seed])
         self._steps = 0
         if self.render_mode == "human":
             self.render()
@@ -189,14 +181,7 @@ class DigitHopEnv(gym.Env):
         if self._report is None:
             raise ValueError("call reset() before step()")
         ctrl = self.controller.act(action[None])
-        self.data.ctrl[:] = ctrl[0]
-        self.world.push(self.data.xfrc_applied[None], ~self._report["flight"])
-        warnings = instabilities(self.data)
-        mujoco.mj_step(self.model, self.data, nstep=self.world.substeps)
-        qpos = self.data.qpos[None].copy()
-        if instabilities(self.data) > warnings:
-            qpos[:] = np.nan  # MuJoCo reset the unstable simulation: report divergence
-        self._report = self.controller.observe(qpos, self.data.qvel[None])
+        self._report, _ = self._loop.step(ctrl)
         self._steps += 1
         terminated = bool(self._report["terminated"][0])
         truncated = not terminated and self._steps >= self.world.max_steps

@@ -1,0 +1,225 @@
+//! Structured inputs cross typed: Python dicts, lists and numbers into the
+//! controller's structs, field by field, and back.
+//!
+//! Every error is a `ValueError` that names the option by its path
+//! (`controller.torque_scale_p[1]`, `schedules[2].initial.heading_velocity`):
+//! a wrong type, an unknown or missing key, a negative or too large
+//! integer. Values are checked for their domain (finite, positive, within
+//! bounds) once, by the core's `validate`, after conversion.
+
+use digit_control::{
+    Command, CommandSchedule, ControllerConfig, EpisodeOptions, LegLayout, RobotLayout,
+};
+use pyo3::conversion::FromPyObjectOwned;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyString};
+
+/// A Python value of a known shape into `Self`, naming `path` on failure.
+pub trait Field: Sized {
+    fn extract_field(value: &Bound<'_, PyAny>, path: &str) -> PyResult<Self>;
+}
+
+/// `repr(value)`, shortened to a line.
+fn shown(value: &Bound<'_, PyAny>) -> String {
+    let text = value
+        .repr()
+        .map(|r| r.to_string())
+        .unwrap_or_else(|_| "<unprintable>".into());
+    if text.chars().count() > 60 {
+        format!("{}...", text.chars().take(57).collect::<String>())
+    } else {
+        text
+    }
+}
+
+fn invalid(path: &str, expected: &str, value: &Bound<'_, PyAny>) -> PyErr {
+    PyValueError::new_err(format!("{path} must be {expected}, got {}", shown(value)))
+}
+
+impl Field for f64 {
+    fn extract_field(value: &Bound<'_, PyAny>, path: &str) -> PyResult<Self> {
+        if value.is_instance_of::<PyBool>() || value.is_instance_of::<PyString>() {
+            return Err(invalid(path, "a number", value));
+        }
+        value
+            .extract::<f64>()
+            .map_err(|_| invalid(path, "a number", value))
+    }
+}
+
+fn integer<'py, T: FromPyObjectOwned<'py>>(
+    value: &Bound<'py, PyAny>,
+    path: &str,
+    expected: &str,
+) -> PyResult<T> {
+    if value.is_instance_of::<PyBool>() {
+        return Err(invalid(path, expected, value));
+    }
+    value
+        .extract::<T>()
+        .map_err(|_| invalid(path, &expected, value))
+}
+
+impl Field for u64 {
+    fn extract_field(value: &Bound<'_, PyAny>, path: &str) -> PyResult<Self> {
+        integer(value, path, "an integer in [0, 2**64)")
+    }
+}
+
+impl Field for usize {
+    fn extract_field(value: &Bound<'_, PyAny>, path: &str) -> PyResult<Self> {
+        integer(value, path, "a non-negative integer")
+    }
+}
+
+/// The items of a list, tuple or 1-D array (not of a string or a dict).
+fn items<'py>(value: &Bound<'py, PyAny>, path: &str) -> PyResult<Vec<Bound<'py, PyAny>>> {
+    if value.is_instance_of::<PyString>() || value.is_instance_of::<PyDict>() {
+        return Err(invalid(path, "a sequence", value));
+    }
+    let iter = value
+        .try_iter()
+        .map_err(|_| invalid(path, "a sequence", value))?;
+    iter.collect::<PyResult<Vec<_>>>()
+        .map_err(|_| invalid(path, "a sequence", value))
+}
+
+impl<T: Field> Field for Vec<T> {
+    fn extract_field(value: &Bound<'_, PyAny>, path: &str) -> PyResult<Self> {
+        items(value, path)?
+            .iter()
+            .enumerate()
+            .map(|(i, v)| T::extract_field(v, &format!("{path}[{i}]")))
+            .collect()
+    }
+}
+
+impl<T: Field, const N: usize> Field for [T; N] {
+    fn extract_field(value: &Bound<'_, PyAny>, path: &str) -> PyResult<Self> {
+        let items = items(value, path)?;
+        if items.len() != N {
+            return Err(invalid(path, &format!("a sequence of {N}"), value));
+        }
+        let values: Vec<T> = items
+            .iter()
+            .enumerate()
+            .map(|(i, v)| T::extract_field(v, &format!("{path}[{i}]")))
+            .collect::<PyResult<_>>()?;
+        Ok(values
+            .try_into()
+            .unwrap_or_else(|_| unreachable!("length checked")))
+    }
+}
+
+/// `value` as a dict whose keys are all in `known`.
+fn dict<'a, 'py>(
+    value: &'a Bound<'py, PyAny>,
+    path: &str,
+    known: &[&str],
+) -> PyResult<&'a Bound<'py, PyDict>> {
+    let dict = value
+        .cast::<PyDict>()
+        .map_err(|_| invalid(path, "a dict", value))?;
+    for key in dict.keys() {
+        let name: String = key
+            .extract()
+            .map_err(|_| invalid(path, "a dict with str keys", value))?;
+        if !known.contains(&name.as_str()) {
+            return Err(PyValueError::new_err(format!(
+                "{path}: unknown option '{name}'; known: {known:?}"
+            )));
+        }
+    }
+    Ok(dict)
+}
+
+/// Implements [`Field`] for a struct read from a dict, listing every field
+/// (the struct literal makes the compiler check that none is missing):
+/// `defaults` takes a missing key from `Default`, `required` rejects it.
+macro_rules! from_dict {
+    (defaults $ty:ident { $($field:ident),* $(,)? }) => {
+        impl Field for $ty {
+            fn extract_field(value: &Bound<'_, PyAny>, path: &str) -> PyResult<Self> {
+                let dict = dict(value, path, &[$(stringify!($field)),*])?;
+                let default = <$ty>::default();
+                Ok($ty {
+                    $($field: match dict.get_item(stringify!($field))? {
+                        Some(v) => Field::extract_field(
+                            &v, &format!("{path}.{}", stringify!($field)))?,
+                        None => default.$field,
+                    },)*
+                })
+            }
+        }
+    };
+    (required $ty:ident { $($field:ident),* $(,)? }) => {
+        impl Field for $ty {
+            fn extract_field(value: &Bound<'_, PyAny>, path: &str) -> PyResult<Self> {
+                let dict = dict(value, path, &[$(stringify!($field)),*])?;
+                Ok($ty {
+                    $($field: match dict.get_item(stringify!($field))? {
+                        Some(v) => Field::extract_field(
+                            &v, &format!("{path}.{}", stringify!($field)))?,
+                        None => return Err(PyValueError::new_err(format!(
+                            "{path}: missing {:?}", stringify!($field)))),
+                    },)*
+                })
+            }
+        }
+    };
+}
+
+from_dict!(defaults ControllerConfig {
+    control_dt, torque_scale_p, torque_scale_v, foot_scale, foot_offset, ankle_offset,
+    leg_kp, leg_kd, hip_yaw_gains, toe_gains, arm_gains, stiffness_scale, stiffness_bounds,
+    initial_stiffness, jump_height, touchdown_deflection, min_phase_time, reference_dt,
+    reward_weights, flight_reward, max_tilt, min_height,
+});
+from_dict!(defaults Command { heading_velocity, lateral_velocity, heading_yaw });
+from_dict!(defaults CommandSchedule {
+    initial, velocity_step, velocity_period, velocity_max, yaw_amplitude, yaw_period, seed,
+});
+from_dict!(defaults EpisodeOptions { obs_noise, randomize_scales, torque_limit_scale, seed });
+from_dict!(required LegLayout { qpos, dof, motors });
+from_dict!(required RobotLayout {
+    nq, nv, nu, legs, arm_qpos, arm_dof, arm_motors, arm_targets, gear, ctrl_limit, mass,
+    gravity,
+});
+
+/// The controller's constants as a dict (lists for the arrays).
+pub fn config_dict<'py>(py: Python<'py>, c: &ControllerConfig) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    macro_rules! put {
+        ($($field:ident),* $(,)?) => {
+            // Destructuring (no `..`) makes the compiler check completeness.
+            let ControllerConfig { $($field),* } = c;
+            $(d.set_item(stringify!($field), $field)?;)*
+        };
+    }
+    put!(
+        control_dt,
+        torque_scale_p,
+        torque_scale_v,
+        foot_scale,
+        foot_offset,
+        ankle_offset,
+        leg_kp,
+        leg_kd,
+        hip_yaw_gains,
+        toe_gains,
+        arm_gains,
+        stiffness_scale,
+        stiffness_bounds,
+        initial_stiffness,
+        jump_height,
+        touchdown_deflection,
+        min_phase_time,
+        reference_dt,
+        reward_weights,
+        flight_reward,
+        max_tilt,
+        min_height,
+    );
+    Ok(d)
+}
