@@ -58,7 +58,7 @@ fn integer<'py, T: FromPyObjectOwned<'py>>(
     }
     value
         .extract::<T>()
-        .map_err(|_| invalid(path, &expected, value))
+        .map_err(|_| invalid(path, expected, value))
 }
 
 impl Field for u64 {
