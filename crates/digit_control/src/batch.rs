@@ -279,3 +279,88 @@ impl BatchController {
         Ok(ctrl)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::{ankle, controller, layout, legs, standing, start, NU};
+
+    fn running_pair() -> (BatchController, Vec<f64>, Vec<f64>) {
+        let mut c = controller(2);
+        let (q, v) = standing();
+        start(&mut c, &[&q, &q], &[&v, &v], &[Command::default(); 2]);
+        (c, [q.clone(), q].concat(), [v.clone(), v].concat())
+    }
+
+    #[test]
+    fn the_diverged_mask_ends_only_that_simulation_for_good() {
+        let (mut c, q, v) = running_pair();
+        let reports = c.observe(&q, &v, &[false, true]).unwrap();
+        assert!(!reports[0].terminated && !reports[0].diverged);
+        assert!(reports[1].terminated && reports[1].diverged && reports[1].reward == 0.0);
+        let reports = c.observe(&q, &v, &[false, false]).unwrap();
+        assert!(reports[1].diverged, "sticky");
+        assert!(!reports[0].terminated);
+        // A non-finite or exploding state diverges too.
+        let (mut c, mut q, v) = running_pair();
+        q[2] = f64::NAN;
+        let reports = c.observe(&q, &v, &[false, false]).unwrap();
+        assert!(reports[0].diverged && !reports[1].diverged);
+        assert!(c.observe(&q, &v, &[false]).is_err(), "mask length");
+    }
+
+    #[test]
+    fn a_policy_with_a_non_finite_action_is_refused_and_changes_nothing() {
+        let (mut c, q, v) = running_pair();
+        c.observe(&q, &v, &[false, false]).unwrap();
+        let good = vec![0.0; 2 * N_ACT * N_OBS];
+        let mut bad = good.clone();
+        bad[N_ACT * N_OBS + 13] = 1e308; // bias column of sim 1, row 0
+        bad[N_ACT * N_OBS + 12 * N_OBS + 13] = 1e308;
+        bad[N_ACT * N_OBS] = f64::MAX; // roll column: 0 * MAX, fine
+        let (mean, std) = (vec![0.0; N_OBS], vec![1e-300; N_OBS]);
+        let before = c.sims[1].action;
+        let error = c.act_policy(&bad, &mean, &std).unwrap_err().to_string();
+        assert!(
+            error.contains("weights") && error.contains("simulation 1"),
+            "{error}"
+        );
+        assert_eq!(c.sims[1].action, before);
+        assert_eq!(c.act_policy(&good, &mean, &std).unwrap().len(), 2 * NU);
+    }
+
+    #[test]
+    fn bad_batches_and_resets_name_the_argument() {
+        for nsim in [0, MAX_NSIM + 1] {
+            let error =
+                BatchController::new(ControllerConfig::default(), layout(), legs(), ankle(), nsim)
+                    .err()
+                    .unwrap()
+                    .to_string();
+            assert!(error.contains("nsim"), "{error}");
+        }
+        let (mut c, q, v) = running_pair();
+        let schedules = [CommandSchedule::default(); 2];
+        let options = [EpisodeOptions::default(); 2];
+        for sims in [[0, 0], [0, 2]] {
+            let error = c.reset(&sims, &q, &v, &schedules, &options).unwrap_err();
+            assert!(error.to_string().contains("sims"), "{error}");
+        }
+        let fast = CommandSchedule::constant(Command {
+            heading_velocity: 100.0,
+            ..Command::default()
+        });
+        let error = c
+            .reset(&[0, 1], &q, &v, &[fast, fast], &options)
+            .unwrap_err();
+        assert!(error.to_string().contains("heading_velocity"), "{error}");
+        assert!(
+            c.reset(&[0], &q, &v, &schedules[..1], &options[..1])
+                .is_err(),
+            "qpos rows"
+        );
+        // Failed resets changed nothing: both still run.
+        let reports = c.observe(&q, &v, &[false, false]).unwrap();
+        assert!(reports.iter().all(|r| !r.terminated && r.time > 0.0));
+    }
+}

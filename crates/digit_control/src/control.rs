@@ -71,3 +71,214 @@ pub(crate) fn control(
         apply(layout, sim, ctrl, layout.arm_motors[j], torque);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::config::ControllerConfig;
+    use crate::phase::Phase;
+    use crate::spaces::{ACTION_PARITY, N_ACT};
+    use crate::task::{Command, CommandSchedule, EpisodeOptions};
+    use crate::testing::{
+        controller, legs, mirrored, mirrored_ctrl, observe1, set_attitude, standing, start,
+        CTRL_LIMIT, LEFT_QPOS, NU, RIGHT_QPOS,
+    };
+
+    const TOLERANCE: f64 = 1e-12;
+
+    fn action(entries: &[(usize, f64)]) -> [f64; N_ACT] {
+        let mut a = [0.0; N_ACT];
+        a[13] = 1.0;
+        for &(i, v) in entries {
+            a[i] = v;
+        }
+        a
+    }
+
+    /// The controls of one standing simulation for `a`.
+    fn stance_ctrl(a: &[f64; N_ACT]) -> Vec<f64> {
+        let mut c = controller(1);
+        let (q, v) = standing();
+        start(&mut c, &[&q], &[&v], &[Command::default()]);
+        c.act(a).unwrap()
+    }
+
+    fn assert_ctrl(ctrl: &[f64], expected: &[(usize, f64)]) {
+        for &(m, e) in expected {
+            assert!(
+                (ctrl[m] - e).abs() < TOLERANCE,
+                "motor {m}: {} vs {e}",
+                ctrl[m]
+            );
+        }
+    }
+
+    #[test]
+    fn stance_torques_scale_the_actions_and_the_right_leg_gets_the_mirror() {
+        // hip_roll_p, hip_pitch_v, knee_p, knee_lateral; gear 2.
+        let ctrl = stance_ctrl(&action(&[(0, 0.1), (3, 0.2), (4, 0.1), (6, 0.05)]));
+        #[rustfmt::skip]
+        assert_ctrl(&ctrl, &[
+            (0, 40.0 * 0.1 / 2.0), (1, 0.0), (2, 10.0 * 0.2 / 2.0), (3, 80.0 * 0.05 / 2.0),
+            (6, 40.0 * 0.1 / 2.0), (7, 0.0), (8, -10.0 * 0.2 / 2.0), (9, -80.0 * 0.15 / 2.0),
+        ]);
+        // Arms held by PD at their targets (+-0.1 rad) from 0.
+        assert_ctrl(&ctrl, &[(12, 100.0 * 0.1 / 2.0), (13, -100.0 * 0.1 / 2.0)]);
+    }
+
+    #[test]
+    fn toe_targets_go_through_the_ankle_transmission() {
+        // Left: pitch -0.2, roll -0.1 (F = -1) -> A = -0.15, B = -0.05 rad.
+        // Right (mirrored action): pitch -0.2, roll 0.1 -> A = -0.05, B = -0.15.
+        let ctrl = stance_ctrl(&action(&[(7, 0.2), (8, 0.1)]));
+        let c = |target: f64| 30.0 * target / 2.0;
+        #[rustfmt::skip]
+        assert_ctrl(&ctrl, &[
+            (4, c(-0.15)), (5, c(-0.05)), (10, -c(-0.05)), (11, -c(-0.15)),
+        ]);
+    }
+
+    #[test]
+    fn controls_saturate_at_the_episode_torque_limit() {
+        let mut c = controller(1);
+        let (q, v) = standing();
+        let options = EpisodeOptions {
+            torque_limit_scale: 0.5,
+            ..EpisodeOptions::default()
+        };
+        c.reset(&[0], &q, &v, &[CommandSchedule::default()], &[options])
+            .unwrap();
+        let ctrl = c.act(&action(&[(0, 1e3), (2, -1e3)])).unwrap();
+        let limit = 0.5 * CTRL_LIMIT;
+        assert_ctrl(&ctrl, &[(0, limit), (2, -limit), (6, limit), (8, limit)]);
+    }
+
+    #[test]
+    fn hip_yaw_is_held_by_pd_at_its_action() {
+        let mut c = controller(1);
+        let (mut q, mut v) = standing();
+        q[LEFT_QPOS + 1] = 0.05;
+        v[6 + 1] = 0.2;
+        start(&mut c, &[&q], &[&v], &[Command::default()]);
+        let ctrl = c.act(&action(&[(12, 0.1)])).unwrap();
+        assert_ctrl(&ctrl, &[(1, (100.0 * (0.1 - 0.05) - 4.0 * 0.2) / 2.0)]);
+        // The right hip yaw at 0 gets the mirrored target -0.1: torque -10,
+        // in its own convention +10.
+        assert_ctrl(&ctrl, &[(7, 100.0 * 0.1 / 2.0)]);
+    }
+
+    /// Sims 0 and 1 at a perturbed state and its mirror image; `lift` makes
+    /// them rise (so that they lift off).
+    fn mirrored_pair(lift: bool) -> (crate::BatchController, Vec<f64>, Vec<f64>) {
+        let mut c = controller(2);
+        let (mut q, mut v) = standing();
+        set_attitude(&mut q, 0.04, -0.02, 0.1);
+        for (j, value) in q.iter_mut().enumerate().skip(7) {
+            *value = 0.01 * ((j * 3 % 7) as f64 - 3.0);
+        }
+        q[LEFT_QPOS + 4] = 0.0; // shin springs at rest
+        q[RIGHT_QPOS + 4] = 0.0;
+        let (mq, mv) = mirrored(&q, &v);
+        let command = Command::default();
+        start(&mut c, &[&q, &mq], &[&v, &mv], &[command; 2]);
+        if lift {
+            q[2] += 0.03;
+            v[2] = 0.5;
+        }
+        let (mq, mv) = mirrored(&q, &v);
+        (c, [q, mq].concat(), [v, mv].concat())
+    }
+
+    #[test]
+    fn mirrored_states_and_actions_give_mirrored_controls_in_both_phases() {
+        let a = action(&[
+            (0, 0.1),
+            (1, -0.2),
+            (2, 0.3),
+            (6, 0.05),
+            (8, 0.1),
+            (9, 0.01),
+            (11, 0.002),
+            (12, 0.05),
+        ]);
+        let mirrored_action: [f64; N_ACT] = std::array::from_fn(|j| ACTION_PARITY[j] * a[j]);
+        let actions = [a, mirrored_action].concat();
+        for phase in [Phase::Stance, Phase::Flight] {
+            let (mut c, q, v) = mirrored_pair(phase == Phase::Flight);
+            for _ in 0..60 {
+                let reports = c.observe(&q, &v, &[false, false]).unwrap();
+                assert_eq!(reports[0].phase, reports[1].phase);
+                let ctrl = c.act(&actions).unwrap();
+                let (left, right) = ctrl.split_at(NU);
+                for (m, (x, y)) in mirrored_ctrl(left).iter().zip(right).enumerate() {
+                    assert!((x - y).abs() < 1e-9, "{phase:?}, motor {m}: {x} vs {y}");
+                }
+            }
+            let last = c.observe(&q, &v, &[false, false]).unwrap();
+            assert_eq!(last[0].phase, phase);
+        }
+    }
+
+    #[test]
+    fn in_flight_the_leg_is_driven_to_the_inverse_kinematics_of_the_foot_target() {
+        let mut c = controller(1);
+        let (q0, v0) = standing();
+        start(&mut c, &[&q0], &[&v0], &[Command::default()]);
+        let (mut q, mut v) = (q0, v0);
+        q[2] += 0.03;
+        v[2] = 0.5;
+        let a = action(&[(9, 0.004), (11, 0.001)]);
+        for _ in 0..400 {
+            observe1(&mut c, &q, &v); // past liftoff and the planned flight time
+            c.act(&a).unwrap();
+        }
+        assert_eq!(observe1(&mut c, &q, &v).phase, Phase::Flight);
+        // Eqs. (10)-(12) with the default scales and offsets, base upright.
+        let config = ControllerConfig::default();
+        let target = [
+            config.foot_scale[0] * a[9],
+            config.foot_scale[2] * a[11] + config.foot_offset[0],
+            config.foot_offset[1],
+        ];
+        let solution = legs().inverse(&target, 0.0, &[0.0; 4]);
+        assert!(solution.converged, "{solution:?}");
+        for (j, index) in [0, 1, 2, 3].into_iter().enumerate() {
+            q[LEFT_QPOS + index] = solution.q[j];
+        }
+        v[2] = 0.5;
+        observe1(&mut c, &q, &v);
+        let ctrl = c.act(&a).unwrap();
+        for m in [0, 2, 3] {
+            assert!(ctrl[m].abs() < 1e-3, "motor {m}: {}", ctrl[m]);
+        }
+        q[LEFT_QPOS + 3] += 0.01; // knee off its target: PD pulls it back
+        observe1(&mut c, &q, &v);
+        let ctrl = c.act(&a).unwrap();
+        assert!(
+            (ctrl[3] - -300.0 * 0.01 / 2.0).abs() < 0.05,
+            "knee {}",
+            ctrl[3]
+        );
+    }
+
+    #[test]
+    fn ended_simulations_get_zero_controls() {
+        let mut c = controller(2);
+        let (q, v) = standing();
+        start(&mut c, &[&q, &q], &[&v, &v], &[Command::default(); 2]);
+        let mut toppled = q.clone();
+        set_attitude(&mut toppled, 0.9, 0.0, 0.0);
+        let reports = c
+            .observe(
+                &[q, toppled].concat(),
+                &[v.clone(), v].concat(),
+                &[false, false],
+            )
+            .unwrap();
+        assert!(!reports[0].terminated && reports[1].terminated);
+        let ctrl = c
+            .act(&[action(&[(0, 0.1)]), action(&[(0, 0.1)])].concat())
+            .unwrap();
+        assert!(ctrl[..NU].iter().any(|&x| x != 0.0));
+        assert!(ctrl[NU..].iter().all(|&x| x == 0.0));
+    }
+}

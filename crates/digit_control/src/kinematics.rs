@@ -378,50 +378,7 @@ impl LegKinematics {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::f64::consts::FRAC_1_SQRT_2;
-
-    /// A synthetic leg: roll about x, yaw about z, pitch about y, then the
-    /// knee body turned -90° about x so that its z axis (the knee, shin,
-    /// tarsus and toe-pitch axis) is the base's y and its y axis points
-    /// down; a tarsus coupled to the knee, a foot pointing forward.
-    fn synthetic() -> LegDescription {
-        let identity = [1.0, 0.0, 0.0, 0.0];
-        LegDescription {
-            positions: vec![
-                [0.0, 0.1, 0.0],
-                [0.0, 0.0, -0.05],
-                [0.0, 0.0, -0.05],
-                [0.0, 0.0, -0.05],
-                [0.0, 0.05, 0.0],
-                [0.0, 0.4, 0.0],
-                [0.0, 0.4, 0.0],
-                [0.0, 0.0, 0.0],
-            ],
-            quaternions: vec![
-                identity,
-                identity,
-                identity,
-                [FRAC_1_SQRT_2, -FRAC_1_SQRT_2, 0.0, 0.0],
-                identity,
-                identity,
-                identity,
-                identity,
-            ],
-            axes: vec![
-                [1.0, 0.0, 0.0],
-                [0.0, 0.0, 1.0],
-                [0.0, 1.0, 0.0],
-                [0.0, 0.0, 1.0],
-                [0.0, 0.0, 1.0],
-                [0.0, 0.0, 2.0], // normalized on construction
-                [0.0, 0.0, 1.0],
-                [1.0, 0.0, 0.0],
-            ],
-            sole: [0.05, 0.03, 0.0],
-            tarsus: vec![0.0, -0.9, 0.05, 0.02],
-            ranges: vec![[-1.0, 1.0], [-0.7, 0.7], [-1.0, 1.5], [-1.3, 0.9]],
-        }
-    }
+    use crate::testing::leg_description as synthetic;
 
     fn leg() -> LegKinematics {
         LegKinematics::new(synthetic()).unwrap()

@@ -36,6 +36,8 @@ mod simulation;
 pub mod spaces;
 pub mod stance;
 pub mod task;
+#[cfg(test)]
+mod testing;
 
 pub use ankle::AnkleTransmission;
 pub use batch::BatchController;

@@ -108,3 +108,164 @@ pub(crate) fn frozen(sim: &Simulation) -> StepReport {
         command: sim.schedule.at(sim.time - sim.schedule_start),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::spaces::{N_OBS, OBSERVATION_PARITY};
+    use crate::task::{Command, CommandSchedule, EpisodeOptions};
+    use crate::testing::{controller, mirrored, observe1, set_attitude, standing, start};
+
+    const TOLERANCE: f64 = 1e-12;
+
+    #[test]
+    fn an_upright_robot_on_its_reference_sees_zero_errors_and_earns_the_full_reward() {
+        let mut c = controller(1);
+        let (q, v) = standing();
+        let first = start(&mut c, &[&q], &[&v], &[Command::default()]).remove(0);
+        assert_eq!(first.reward, 0.0, "no reward for the reset");
+        let o = first.observation;
+        // At touchdown the reference starts where the base is, and at rest.
+        for (i, value) in o.iter().enumerate().take(12) {
+            if i != 10 {
+                assert!(value.abs() < TOLERANCE, "observation {i} = {value}");
+            }
+        }
+        // ... but for its vertical velocity: it lands from the jump height.
+        let landing = -(2.0 * 9.81 * 0.04_f64).sqrt();
+        assert!(
+            (o[10] - landing).abs() < TOLERANCE,
+            "zdot error {} vs {landing}",
+            o[10]
+        );
+        assert_eq!((o[12], o[13]), (0.0, 1.0));
+        let report = observe1(&mut c, &q, &v);
+        assert_eq!(report.reward, 4.0, "four kernels at zero error, in stance");
+        assert!(!report.terminated);
+    }
+
+    #[test]
+    fn attitude_yaw_error_and_commands_enter_as_eq_4_says() {
+        let mut c = controller(1);
+        let (mut q, v) = standing();
+        set_attitude(&mut q, 0.2, -0.1, 3.0);
+        let command = Command {
+            heading_velocity: 0.2,
+            lateral_velocity: -0.1,
+            heading_yaw: -3.0,
+        };
+        let o = start(&mut c, &[&q], &[&v], &[command])
+            .remove(0)
+            .observation;
+        assert!(
+            (o[0] - 0.2).abs() < TOLERANCE && (o[1] + 0.1).abs() < TOLERANCE,
+            "{o:?}"
+        );
+        let wrapped = -6.0 + std::f64::consts::TAU;
+        assert!(
+            (o[4] - wrapped).abs() < TOLERANCE,
+            "yaw error {} vs {wrapped}",
+            o[4]
+        );
+        assert!(
+            (o[9] + 0.1).abs() < TOLERANCE,
+            "lateral velocity error {}",
+            o[9]
+        );
+        assert!(
+            (o[11] - 0.2).abs() < TOLERANCE,
+            "no hop yet: the whole command"
+        );
+        let report = observe1(&mut c, &q, &v);
+        let kernel = |w: f64, u: f64| (-w * u * u).exp();
+        let expected =
+            kernel(100.0, 0.2) + kernel(100.0, 0.1) + kernel(30.0, wrapped) + kernel(10.0, 0.2);
+        assert!(
+            (report.reward - expected).abs() < TOLERANCE,
+            "{}",
+            report.reward
+        );
+    }
+
+    #[test]
+    fn toppling_or_sinking_ends_the_episode() {
+        for (roll, drop) in [(0.7, 0.0), (0.0, 0.5)] {
+            let mut c = controller(1);
+            let (q0, v) = standing();
+            start(&mut c, &[&q0], &[&v], &[Command::default()]);
+            let mut q = q0.clone();
+            set_attitude(&mut q, roll, 0.0, 0.0);
+            q[2] -= drop;
+            let report = observe1(&mut c, &q, &v);
+            assert!(
+                report.terminated && !report.diverged,
+                "roll {roll}, drop {drop}"
+            );
+            // Ended: the next report repeats the observation with no reward.
+            let after = observe1(&mut c, &q0, &v);
+            assert_eq!((after.observation, after.reward), (report.observation, 0.0));
+        }
+    }
+
+    #[test]
+    fn observation_noise_is_seeded_and_spares_the_bias() {
+        let observe = |seed: u64| {
+            let mut c = controller(1);
+            let (q, v) = standing();
+            let options = EpisodeOptions {
+                obs_noise: 0.1,
+                seed,
+                ..EpisodeOptions::default()
+            };
+            let schedule = CommandSchedule::default();
+            c.reset(&[0], &q, &v, &[schedule], &[options]).unwrap();
+            observe1(&mut c, &q, &v).observation
+        };
+        let (a, again, b) = (observe(1), observe(1), observe(2));
+        assert_eq!(a, again);
+        assert_eq!(a[N_OBS - 1], 1.0);
+        for i in 0..N_OBS - 1 {
+            assert_ne!(a[i], b[i], "observation {i}");
+        }
+    }
+
+    #[test]
+    fn the_mirror_image_of_a_state_is_seen_with_the_observation_parity() {
+        let mut c = controller(2);
+        let (mut q, mut v) = standing();
+        set_attitude(&mut q, 0.05, -0.03, 0.2);
+        for (j, value) in q.iter_mut().enumerate().skip(7) {
+            *value = 0.01 * ((j * 7 % 11) as f64 - 5.0);
+        }
+        q[1] = 0.02;
+        v.iter_mut()
+            .enumerate()
+            .for_each(|(j, x)| *x = 0.02 * ((j * 5 % 7) as f64 - 3.0));
+        let (mq, mv) = mirrored(&q, &v);
+        let command = Command {
+            heading_velocity: 0.2,
+            lateral_velocity: 0.1,
+            heading_yaw: 0.3,
+        };
+        let mirror_command = Command {
+            lateral_velocity: -0.1,
+            heading_yaw: -0.3,
+            ..command
+        };
+        let reports = start(&mut c, &[&q, &mq], &[&v, &mv], &[command, mirror_command]);
+        let state = ([q, mq].concat(), [v, mv].concat());
+        let mut all = vec![reports];
+        for _ in 0..5 {
+            all.push(c.observe(&state.0, &state.1, &[false, false]).unwrap());
+        }
+        for (k, r) in all.iter().enumerate() {
+            for (i, parity) in OBSERVATION_PARITY.iter().enumerate() {
+                let (a, b) = (r[0].observation[i], r[1].observation[i]);
+                assert!(
+                    (b - parity * a).abs() < 1e-9,
+                    "step {k}, observation {i}: {a} vs {b}"
+                );
+            }
+            assert!((r[0].reward - r[1].reward).abs() < 1e-12);
+        }
+    }
+}

@@ -110,3 +110,116 @@ pub(crate) fn update(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::Command;
+    use crate::testing::{controller, observe1, standing, start, LEFT_QPOS, RIGHT_QPOS};
+
+    /// Control steps of the shortest phase (default configuration).
+    const MIN_STEPS: usize = 50;
+
+    /// The standing robot raised by 3 cm and rising at 0.5 m/s: above its
+    /// touchdown height, springs unloaded.
+    fn rising() -> (Vec<f64>, Vec<f64>) {
+        let (mut q, mut v) = standing();
+        q[2] += 0.03;
+        v[2] = 0.5;
+        (q, v)
+    }
+
+    /// Steps of `(q, v)` until the phase changes (or `limit`), counted from 1.
+    fn steps_until_change(
+        c: &mut crate::BatchController,
+        q: &[f64],
+        v: &[f64],
+        from: Phase,
+        limit: usize,
+    ) -> Option<usize> {
+        (1..=limit).find(|_| observe1(c, q, v).phase != from)
+    }
+
+    #[test]
+    fn liftoff_comes_once_the_stance_is_min_phase_time_old() {
+        let mut c = controller(1);
+        let (q0, v0) = standing();
+        assert_eq!(
+            start(&mut c, &[&q0], &[&v0], &[Command::default()])[0].phase,
+            Phase::Stance
+        );
+        let (q, v) = rising();
+        let step = steps_until_change(&mut c, &q, &v, Phase::Stance, 200).unwrap();
+        assert!((MIN_STEPS..=MIN_STEPS + 1).contains(&step), "{step}");
+    }
+
+    #[test]
+    fn no_liftoff_while_falling_loaded_or_below_the_touchdown_height() {
+        let (falling, loaded, low) = {
+            let (q, mut v) = rising();
+            v[2] = -0.5;
+            let falling = (q, v);
+            let (mut q, v) = rising();
+            q[LEFT_QPOS + SHIN] = -0.02; // the left spring compressed
+            let loaded = (q, v);
+            let (mut q, v) = rising();
+            q[2] -= 0.04;
+            (falling, loaded, (q, v))
+        };
+        for (name, (q, v)) in [("falling", falling), ("loaded", loaded), ("low", low)] {
+            let mut c = controller(1);
+            let (q0, v0) = standing();
+            start(&mut c, &[&q0], &[&v0], &[Command::default()]);
+            assert_eq!(
+                steps_until_change(&mut c, &q, &v, Phase::Stance, 200),
+                None,
+                "{name}"
+            );
+        }
+    }
+
+    #[test]
+    fn touchdown_after_flight_closes_the_hop_and_plans_the_next() {
+        let mut c = controller(1);
+        let (q0, v0) = standing();
+        let command = Command {
+            heading_velocity: 0.3,
+            ..Command::default()
+        };
+        let first = start(&mut c, &[&q0], &[&v0], &[command]).remove(0);
+        let (q, v) = rising();
+        let liftoff = steps_until_change(&mut c, &q, &v, Phase::Stance, 200).unwrap();
+        // A spring swinging past rest the other way is no load.
+        let (mut swing, v) = rising();
+        swing[LEFT_QPOS + SHIN] = 0.02;
+        assert_eq!(
+            steps_until_change(&mut c, &swing, &v, Phase::Flight, 10),
+            None
+        );
+        // The right spring compressed, the base 0.1 m further on: touchdown,
+        // but not before the flight is MIN_STEPS old.
+        let (mut landed, v) = rising();
+        landed[0] += 0.1;
+        landed[RIGHT_QPOS + SHIN] = 0.02; // right-leg convention: positive is loading
+        let step = steps_until_change(&mut c, &landed, &v, Phase::Flight, 200).unwrap();
+        assert_eq!(step, MIN_STEPS - 10, "counted from liftoff");
+        let report = observe1(&mut c, &landed, &v);
+        assert_eq!((report.phase, report.touchdowns), (Phase::Stance, 1));
+        let hop_time = report.time - 1e-3 - 0.0; // the touchdown came one step earlier
+        let expected_velocity = 0.1 / hop_time;
+        let hop_velocity_error = report.observation[11];
+        assert!(
+            (hop_velocity_error - (0.3 - expected_velocity)).abs() < 1e-9,
+            "{hop_velocity_error} vs {}",
+            0.3 - expected_velocity
+        );
+        // The new reference starts at the touchdown, from the new base.
+        assert!(
+            (report.reference[0] - 1e-3).abs() < 1e-12,
+            "{:?}",
+            report.reference
+        );
+        assert_ne!(report.reference[1], first.reference[1]);
+        assert!(liftoff >= MIN_STEPS);
+    }
+}
