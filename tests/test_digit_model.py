@@ -123,7 +123,7 @@ def test_right_limbs_move_as_mirror_images_of_left_limbs(ours: mujoco.MjModel) -
 
 def test_total_mass_matches_reference(ours: mujoco.MjModel, reference: mujoco.MjModel) -> None:
     mass, ref_mass = ours.body_mass.sum(), reference.body_mass.sum()
-    assert abs(mass - ref_mass) <= 1e-3 * ref_mass, (mass, ref_mass)
+    assert mass == ref_mass, (mass, ref_mass)  # the same bits: the models are equivalent
 
 
 def test_joint_and_motor_names_match_reference_in_order(
@@ -240,8 +240,9 @@ def test_body_positions_and_mass_matrix_match_reference_at_random_configurations
         mujoco.mj_fullM(ours, data, mass)
         mujoco.mj_fullM(reference, ref_data, ref_mass)
         mass_error = np.linalg.norm(mass - ref_mass) / np.linalg.norm(ref_mass)
-        assert position_error < 1e-3, (position_error, qpos)
-        assert mass_error < 1e-3, (mass_error, qpos)
+        # Equivalent models compute the same bits (measured: 0 and 0).
+        assert position_error == 0.0, (position_error, qpos)
+        assert mass_error == 0.0, (mass_error, qpos)
         worst_position = max(worst_position, position_error)
         worst_mass = max(worst_mass, mass_error)
     print(
@@ -254,7 +255,7 @@ def test_passive_drop_base_height_tracks_reference(
     ours: mujoco.MjModel, reference: mujoco.MjModel
 ) -> None:
     """1 s with zero ctrl from the reference's standing state: the base heights
-    of the two models stay within 1 cm of each other."""
+    of the two models are the same bits (measured difference: 0)."""
     qpos, qvel = standing_state(reference)
     heights = []
     for model in (ours, reference):
@@ -267,7 +268,7 @@ def test_passive_drop_base_height_tracks_reference(
         heights.append(height)
     difference = np.abs(heights[0] - heights[1]).max()
     print(f"max base-height difference over the drop {difference:.3g} m")
-    assert difference < 0.01
+    assert difference == 0.0
 
 
 # --- standing state ------------------------------------------------------------
@@ -286,7 +287,7 @@ def test_standing_state_closes_the_chains_and_sets_both_feet_flat_on_the_ground(
     assert equality.sum() == 3 * model.neq
     violation = np.abs(data.efc_pos[equality]).max()
     print(f"closed-chain violation {violation:.3g} m")
-    assert violation < 1e-6
+    assert violation < 1e-12  # measured 1.3e-14 m
 
     assert np.all(qvel == 0.0)
     assert lowest_foot_point(model, data) == pytest.approx(0.0, abs=1e-9)
@@ -296,9 +297,10 @@ def test_standing_state_closes_the_chains_and_sets_both_feet_flat_on_the_ground(
             if model.geom_contype[g] | model.geom_conaffinity[g]:
                 corner_reach = np.abs(data.geom_xmat[g].reshape(3, 3)[2]) @ model.geom_size[g]
                 lowest = data.geom_xpos[g, 2] - corner_reach
-                assert 0.0 <= lowest + 1e-9 and lowest < 1e-3, (side, lowest)
+                assert 0.0 <= lowest + 1e-9 and lowest < 1e-3, (side, lowest)  # measured 0.68 mm
         sole_normal = data.site(FOOT_SITES[side]).xmat.reshape(3, 3)[:, 2]
-        assert np.degrees(np.arccos(sole_normal[2])) < 1.0, (side, sole_normal)
+        # measured 0.14 deg (left) and 0.09 deg (right)
+        assert np.degrees(np.arccos(sole_normal[2])) < 0.25, (side, sole_normal)
 
     limited = np.flatnonzero(model.jnt_limited)
     angles = qpos[model.jnt_qposadr[limited]]
@@ -324,7 +326,8 @@ def test_hopping_features_read_the_standing_state(any_model: mujoco.MjModel) -> 
     for side in SIDES:
         shin = model.joint(SPRING_JOINTS[side]).qposadr[0]
         assert data.sensor(SPRING_SENSORS[side]).data[0] == data.qpos[shin]
-        assert data.site(FOOT_SITES[side]).xpos[2] == pytest.approx(0.0, abs=2e-3)
+        # measured 0.89 mm (left) and 0.17 mm (right)
+        assert data.site(FOOT_SITES[side]).xpos[2] == pytest.approx(0.0, abs=1.2e-3)
 
 
 def test_hopping_features_add_a_floor_only_where_missing() -> None:

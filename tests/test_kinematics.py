@@ -55,7 +55,7 @@ def test_tarsus_coupling_fits_mujoco_and_does_not_depend_on_the_hip_joints(
     any_model: mujoco.MjModel,
 ) -> None:
     fit = kin.fit_tarsus_coupling(any_model)
-    assert fit.max_error < 5e-5  # rad
+    assert fit.max_error < 2e-5  # rad (measured 1.15e-5 on both models)
     lo, hi = fit.knee_range
     assert lo < -1.0 and hi > 0.8  # the knee's working range is covered
     rng = np.random.default_rng(1)
@@ -66,12 +66,12 @@ def test_tarsus_coupling_fits_mujoco_and_does_not_depend_on_the_hip_joints(
             tarsi.append(
                 _joint(any_model, kin.closed_leg_qpos(any_model, "left", q), "left-tarsus")
             )
-        assert np.ptp(tarsi) < 1e-9
+        assert np.ptp(tarsi) < 1e-12  # measured 1e-14 rad
         fitted = np.polynomial.polynomial.polyval(knee, fit.coefficients)
-        assert abs(fitted - tarsi[0]) < 5e-5
+        assert abs(fitted - tarsi[0]) < 1e-5  # measured 5.8e-6 rad
 
 
-def test_ik_round_trip_through_mujoco_is_within_2_mm_over_the_flight_workspace(
+def test_ik_round_trip_through_mujoco_is_within_5_um_over_the_flight_workspace(
     any_model: mujoco.MjModel,
 ) -> None:
     leg = kin.leg_kinematics(any_model)
@@ -93,8 +93,9 @@ def test_ik_round_trip_through_mujoco_is_within_2_mm_over_the_flight_workspace(
             assert q[1] == hip_yaw
             mujoco_foot = _mujoco_foot(any_model, side, q)  # the right leg's own angles
             worst = max(worst, float(np.linalg.norm(mujoco_foot - target)))
-            assert np.linalg.norm(leg.foot_position(q, side=side) - mujoco_foot) < 2e-3
-    assert worst <= 2e-3, f"worst round-trip error {worst * 1e3:.3f} mm"
+            # the tarsus fit's error, measured 1.9 um at worst
+            assert np.linalg.norm(leg.foot_position(q, side=side) - mujoco_foot) < 4e-6
+    assert worst <= 5e-6, f"worst round-trip error {worst * 1e6:.2f} um"  # measured 2.2 um
 
 
 def test_ik_solutions_respect_the_joint_ranges_and_unreachable_targets_do_not_converge(
@@ -121,7 +122,7 @@ def test_right_leg_kinematics_is_the_mirror_image_of_the_left_in_mujoco(
         q = NOMINAL_Q + rng.uniform(-0.3, 0.3, size=4)
         left = _mujoco_foot(ours, "left", q)
         right = _mujoco_foot(ours, "right", -q)  # mirror_joints(q) = -q
-        np.testing.assert_allclose(right, left * [1.0, -1.0, 1.0], atol=1e-9)
+        np.testing.assert_allclose(right, left * [1.0, -1.0, 1.0], rtol=0, atol=1e-14)
 
 
 def _ankle_errors(model: mujoco.MjModel, side: str, samples: int) -> tuple[float, int]:
@@ -147,13 +148,14 @@ def _ankle_errors(model: mujoco.MjModel, side: str, samples: int) -> tuple[float
     return worst, reachable
 
 
-def test_ankle_transmission_error_is_below_half_a_degree_over_the_reachable_ankle_range(
+def test_ankle_transmission_error_is_below_0_015_degrees_over_the_reachable_ankle_range(
     any_model: mujoco.MjModel,
 ) -> None:
     for side in SIDES:
         worst, reachable = _ankle_errors(any_model, side, ANKLE_SAMPLES_PER_LEG)
         assert reachable >= 0.9 * ANKLE_SAMPLES_PER_LEG  # the motors reach most of the box
-        assert np.rad2deg(worst) <= 0.5, f"{side}: {np.rad2deg(worst):.3f} deg"
+        # measured 0.0072 deg on both legs of both models
+        assert np.rad2deg(worst) <= 0.015, f"{side}: {np.rad2deg(worst):.4f} deg"
 
 
 def test_fits_are_cached_per_model_and_fast(ours: mujoco.MjModel) -> None:
