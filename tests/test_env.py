@@ -22,6 +22,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import melp  # noqa: F401  (registers melp/DigitHop-v0, selects OSMesa when headless)
+from melp import _core
 from melp._core import (
     ACTION_NAMES,
     ACTION_PARITY,
@@ -31,6 +32,7 @@ from melp._core import (
 )
 from melp.digit import FLOOR_GEOM, load_model, mirror_ctrl, mirror_state, standing_state
 from melp.digit.controller import DEFAULT_CONFIG, make_controller, robot_layout
+from melp.digit.kinematics import ankle_transmission, leg_kinematics
 from melp.digit.terrain import TERRAINS
 from melp.hopping import (
     RAMP_PERIOD,
@@ -643,6 +645,80 @@ def test_bad_actions_are_value_errors(action, match) -> None:
         environment.step(action)
     environment.step(STIFFNESS_ONLY)  # still usable
     environment.close()
+
+
+# --- structured inputs cross the FFI typed ------------------------------------------
+
+
+def _bad_layout(model, path: tuple, value) -> dict:
+    layout = robot_layout(model)
+    target = layout
+    for key in path[:-1]:
+        target = target[key]
+    target[path[-1]] = value
+    return layout
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        (
+            {"layout": ("legs", 0, "qpos", 3, -1)},
+            r"layout.legs\[0\].qpos\[3\] must be a non-negative",
+        ),
+        ({"layout": ("mass", "heavy")}, "layout.mass must be a number, got 'heavy'"),
+        ({"layout": ("gear", 2, True)}, r"layout.gear\[2\] must be a number, got True"),
+        ({"layout": ("arm_qpos", [10**6] * 8)}, "layout.arm_qpos: index 1000000 out of range"),
+        ({"config": {"control_dt": float("nan")}}, "control_dt must be finite and > 0, got NaN"),
+        ({"config": {"leg_kp": [1.0, 2.0]}}, "controller.leg_kp must be a sequence of 3"),
+        ({"config": {"kp": 1.0}}, "controller: unknown option 'kp'"),
+        ({"nsim": -1}, "nsim must be a non-negative integer, got -1"),
+    ],
+)
+def test_bad_controller_inputs_name_the_field(model: mujoco.MjModel, change, match) -> None:
+    layout = robot_layout(model)
+    if "layout" in change:
+        layout = _bad_layout(model, change["layout"][:-1], change["layout"][-1])
+    with pytest.raises(ValueError, match=match):
+        BatchController(layout, leg_kinematics(model), ankle_transmission(model),
+                        change.get("nsim", 1), change.get("config"))  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("schedule", "options", "match"),
+    [
+        (
+            {"initial": {"heading_velocity": "fast"}},
+            {},
+            r"schedules\[0\].initial.heading_velocity must be a number",
+        ),
+        (
+            {"velocity_step": 0.1, "velocity_period": 0.0},
+            {},
+            "velocity_period must be finite and > 0",
+        ),
+        ({"seed": -3}, {}, r"schedules\[0\].seed must be an integer in \[0, 2\*\*64\)"),
+        ({}, {"obs_noise": float("inf")}, r"obs_noise: must be finite and in \[0, 1\]"),
+        ({}, {"noise": 0.1}, r"options\[0\]: unknown option 'noise'"),
+        ({}, [], r"options\[0\] must be a dict"),
+    ],
+)
+def test_bad_schedules_and_episode_options_name_the_field(
+    model: mujoco.MjModel, schedule, options, match
+) -> None:
+    controller = make_controller(model, nsim=1)
+    qpos, qvel = standing_state(model)
+    with pytest.raises(ValueError, match=match):
+        controller.reset([0], qpos[None], qvel[None], [schedule], [options])
+    report = controller.reset([0], qpos[None], qvel[None], [{}], [{}])  # still usable
+    assert not report["terminated"][0]
+
+
+def test_the_configuration_round_trips_through_dicts() -> None:
+    config = _core.controller_config({"control_dt": 2e-3, "leg_kp": (1, 2, 3)})
+    assert config == {**DEFAULT_CONFIG, "control_dt": 2e-3, "leg_kp": [1.0, 2.0, 3.0]}
+    assert _core.controller_config(config) == config
+    assert _core.controller_config() == DEFAULT_CONFIG == _core.default_controller_config()
 
 
 # --- divergence ----------------------------------------------------------------------
