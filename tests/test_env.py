@@ -592,6 +592,9 @@ def test_unknown_option_name_is_a_value_error_naming_it() -> None:
         ({"randomize_scales": 1.0}, r"randomize_scales must be in \[0, 1\)"),
         ({"render_mode": "bogus"}, "render_mode must be None or one of"),
         ({"controller": {"leg_kpp": [1, 2, 3]}}, "controller: unknown option 'leg_kpp'"),
+        ({"controller": {"control_dt": 1e6}}, r"control_dt: must be finite and in \[0, 0.1\]"),
+        ({"obs_noise": 1e300}, r"obs_noise: must be finite and in \[0, 1\]"),
+        ({"obs_noise": "a"}, "HopOptions.obs_noise must be a number"),
         ({"model_path": "/no/such/digit-v3.xml"}, "Digit model file not found"),
     ],
 )

@@ -89,10 +89,10 @@ class DigitHopEnv(gym.Env):
     | slope_deg | float | 0.0 | slope of "slope" (deg, positive = uphill along +x) |
     | step_height | float | 0.05 | step height of "steps", bump height of "rough" (m) |
     | push_force | (fx, fy, fz) | (0, 0, 0) | force on the base during every stance (N, world) |
-    | obs_noise | float | 0.0 | std of Gaussian noise on the observations (their units) |
+    | obs_noise | float | 0.0 | std of Gaussian noise on the observations (their units), in [0, 1] |
     | randomize_scales | float | 0.0 | controller scale factors × U[1−r, 1+r] per episode |
     | torque_limit_scale | float | 1.0 | motor torque limits × this, in (0, 1] |
-    | max_seconds | float | 15.0 | episode length (s) |
+    | max_seconds | float | 15.0 | episode length (s), in (0, 3600] |
     | terrain_seed | int | 0 | seed of the "rough" height field |
     | controller | dict | {} | controller constants to override (digit.controller.DEFAULT_CONFIG) |
     | render_mode | str \\| None | None | "rgb_array" (offscreen, headless), "human" (viewer) |
