@@ -10,8 +10,10 @@
 //! else is derived from these three: the parities of the observation and of
 //! the action ([`crate::spaces`]), the leg signs of the layout
 //! ([`crate::layout::LEG_SIGN`]), the mirrored leg kinematics and ankle
-//! ([`crate::kinematics`], [`crate::ankle`]), and Python's mirror image of a
-//! whole MuJoCo state (`melp.digit.symmetry`).
+//! ([`crate::kinematics`], [`crate::ankle`]), and, through the bindings
+//! (`melp._core.MIRROR_*`), Python's right limbs of the embedded model
+//! (`melp.digit.model.mirrored`), its symmetric arm targets and the mirror
+//! image of a whole MuJoCo state (`melp.digit.symmetry`).
 
 /// Sign of each component of a polar vector (x, y, z) under the mirror.
 pub const POLAR_SIGN: [f64; 3] = [1.0, -1.0, 1.0];

@@ -24,7 +24,7 @@ from typing import Any
 import mujoco
 
 from melp import _core
-from melp._core import BatchController
+from melp._core import MIRROR_HINGE_SIGN, BatchController
 
 from . import figures as fig
 from .kinematics import ankle_transmission, leg_kinematics
@@ -64,7 +64,7 @@ def symmetric_arm_target(joint: str) -> float:
     side, name = joint.split("-", 1)
     left, right = fig.NOMINAL_STANDING[f"left-{name}"], fig.NOMINAL_STANDING[f"right-{name}"]
     half = 0.5 * (left - right)
-    return half if side == "left" else -half
+    return half if side == "left" else MIRROR_HINGE_SIGN * half
 
 
 def robot_layout(model: mujoco.MjModel) -> dict[str, Any]:

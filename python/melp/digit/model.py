@@ -18,6 +18,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from melp._core import MIRROR_AXIAL_SIGN, MIRROR_HINGE_SIGN, MIRROR_POLAR_SIGN
+
 from . import figures as fig
 from .figures import Joint, Link, Shape
 
@@ -79,14 +81,20 @@ _VISUAL_RGBA = (0.9, 0.5, 0.1, 1.0)
 # --- mirroring --------------------------------------------------------------
 
 
+# The signs are the core's (digit_control::mirror): the one statement of the mirror.
+_POLAR = tuple(MIRROR_POLAR_SIGN)
+_AXIAL = tuple(MIRROR_AXIAL_SIGN)
+
+
 def _flip(v: tuple[float, ...]) -> tuple[float, float, float]:
-    """Mirror a point or direction in the x-z plane: negate y."""
-    return (v[0], -v[1], v[2])
+    """Mirror a point or direction in the x-z plane: negate y (a polar vector)."""
+    return (_POLAR[0] * v[0], _POLAR[1] * v[1], _POLAR[2] * v[2])
 
 
 def _flip_euler(e: tuple[float, ...]) -> tuple[float, float, float]:
-    """Mirror an x-y-z Euler rotation R into S R S with S = diag(1, -1, 1)."""
-    return (-e[0], e[1], -e[2])
+    """Mirror an x-y-z Euler rotation R into S R S with S = diag(1, -1, 1): the
+    angles change as an axial vector does."""
+    return (_AXIAL[0] * e[0], _AXIAL[1] * e[1], _AXIAL[2] * e[2])
 
 
 def mirrored(link: Link) -> Link:
@@ -102,7 +110,9 @@ def mirrored(link: Link) -> Link:
         joint = dataclasses.replace(
             joint,
             axis=_flip(joint.axis),
-            range_deg=None if lo_hi is None else (-lo_hi[1], -lo_hi[0]),
+            range_deg=None
+            if lo_hi is None
+            else tuple(sorted(MIRROR_HINGE_SIGN * v for v in lo_hi)),
         )
     ixx, iyy, izz, ixy, ixz, iyz = link.inertia
     return dataclasses.replace(
@@ -110,7 +120,14 @@ def mirrored(link: Link) -> Link:
         pos=_flip(link.pos),
         euler=_flip_euler(link.euler),
         com=_flip(link.com),
-        inertia=(ixx, iyy, izz, -ixy, ixz, -iyz),
+        inertia=(
+            ixx,
+            iyy,
+            izz,
+            _POLAR[0] * _POLAR[1] * ixy,
+            _POLAR[0] * _POLAR[2] * ixz,
+            _POLAR[1] * _POLAR[2] * iyz,
+        ),  # S I S
         joint=joint,
         shapes=tuple(
             dataclasses.replace(s, pos=_flip(s.pos), euler=_flip_euler(s.euler))
