@@ -1,6 +1,6 @@
 """The hopping world shared by the gymnasium environment and the batched rollouts.
 
-    from melp.hopping import HopOptions, HopWorld
+    from melp.hopping import BatchSimulations, HopLoop, HopOptions, HopWorld
 
     world = HopWorld(HopOptions(terrain="slope", slope_deg=5.0))
     world.model, world.initial_qpos, world.initial_qvel   # standing Digit
@@ -226,6 +226,11 @@ class HopWorld:
         )
 
 
+def instabilities(data: mujoco.MjData) -> int:
+    """How many times MuJoCo found ``data`` unstable so far (warnings of :data:`UNSTABLE`)."""
+    return sum(data.warning[w].number for w in UNSTABLE)
+
+
 class Simulations(Protocol):
     """The simulator side of :class:`HopLoop`: ``n`` simulations of one model."""
 
@@ -254,9 +259,6 @@ class SingleSimulation:
         self.qpos, self.qvel = data.qpos[None], data.qvel[None]
         self.ctrl, self.xfrc_applied = data.ctrl[None], data.xfrc_applied[None]
 
-    def _warnings(self) -> int:
-        return sum(self.data.warning[w].number for w in UNSTABLE)
-
     def reset(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:], self.data.qvel[:] = qpos, qvel
@@ -265,9 +267,9 @@ class SingleSimulation:
     def step(self, ids: np.ndarray, nstep: int) -> np.ndarray:
         unstable = np.zeros(1, dtype=bool)
         if ids.size:
-            before = self._warnings()
+            before = instabilities(self.data)
             mujoco.mj_step(self.model, self.data, nstep=nstep)
-            unstable[0] = self._warnings() > before
+            unstable[0] = instabilities(self.data) > before
         return unstable
 
 
