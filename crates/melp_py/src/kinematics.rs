@@ -1,4 +1,5 @@
-//! Bindings of `digit_control::kinematics` and `digit_control::ankle`.
+//! Bindings of `digit_control::kinematics` and `digit_control::ankle`; every
+//! call into the core runs under the panic guard ([`run`]).
 
 use crate::convert::run;
 use crate::convert::{matrix, to_numpy, value_error, vector};
@@ -52,6 +53,7 @@ impl LegKinematics {
     #[new]
     #[pyo3(signature = (positions, quaternions, axes, sole, tarsus, ranges))]
     fn new(
+        py: Python<'_>,
         positions: &Bound<'_, PyAny>,
         quaternions: &Bound<'_, PyAny>,
         axes: &Bound<'_, PyAny>,
@@ -67,9 +69,7 @@ impl LegKinematics {
             tarsus: vector("tarsus", tarsus, None)?,
             ranges: rows("ranges", ranges)?,
         };
-        core::LegKinematics::new(description)
-            .map(Self)
-            .map_err(value_error)
+        run(py, None, || core::LegKinematics::new(description)).map(Self)
     }
 
     /// Sole position (m, base frame) at `q = [hip_roll, hip_yaw, hip_pitch, knee]`.
@@ -81,11 +81,9 @@ impl LegKinematics {
         side: &str,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         let q = finite_array("q", q)?;
-        Ok(to_numpy(
-            py,
-            &[3],
-            self.0.foot_position_for(self::side(side)?, &q).to_vec(),
-        ))
+        let side = self::side(side)?;
+        let foot = run(py, None, || Ok(self.0.foot_position_for(side, &q)))?;
+        Ok(to_numpy(py, &[3], foot.to_vec()))
     }
 
     /// `(q, residual, converged)` putting the sole at `target` with the hip yaw at `hip_yaw`.
@@ -101,15 +99,17 @@ impl LegKinematics {
         let target = finite_array("target", target)?;
         let hip_yaw = finite_scalar("hip_yaw", hip_yaw)?;
         let guess = finite_array("guess", guess)?;
-        let s = self
-            .0
-            .inverse_for(self::side(side)?, &target, hip_yaw, &guess);
+        let side = self::side(side)?;
+        let s = run(py, None, || {
+            Ok(self.0.inverse_for(side, &target, hip_yaw, &guess))
+        })?;
         Ok((to_numpy(py, &[4], s.q.to_vec()), s.residual, s.converged))
     }
 
     /// `(tarsus, d tarsus / d knee)` of the left leg at `knee` (rad).
-    fn tarsus_angle(&self, knee: f64) -> PyResult<(f64, f64)> {
-        Ok(self.0.tarsus_angle(finite_scalar("knee", knee)?))
+    fn tarsus_angle(&self, py: Python<'_>, knee: f64) -> PyResult<(f64, f64)> {
+        let knee = finite_scalar("knee", knee)?;
+        run(py, None, || Ok(self.0.tarsus_angle(knee)))
     }
 
     /// Joint ranges `[lo, hi]` of hip roll, hip yaw, hip pitch, knee (rad), shape (4, 2).
@@ -132,6 +132,7 @@ impl AnkleTransmission {
     #[new]
     #[pyo3(signature = (coefficients, pitch_range, roll_range))]
     fn new(
+        py: Python<'_>,
         coefficients: &Bound<'_, PyAny>,
         pitch_range: &Bound<'_, PyAny>,
         roll_range: &Bound<'_, PyAny>,
@@ -139,20 +140,28 @@ impl AnkleTransmission {
         let coefficients = rows("coefficients", coefficients)?;
         let pitch_range = vector("pitch_range", pitch_range, Some(2))?;
         let roll_range = vector("roll_range", roll_range, Some(2))?;
-        CoreAnkle::new(
-            coefficients,
-            [pitch_range[0], pitch_range[1]],
-            [roll_range[0], roll_range[1]],
-        )
+        run(py, None, || {
+            CoreAnkle::new(
+                coefficients,
+                [pitch_range[0], pitch_range[1]],
+                [roll_range[0], roll_range[1]],
+            )
+        })
         .map(Self)
-        .map_err(value_error)
     }
 
     /// `(toe_a, toe_b)` motor joint targets (rad) for toe `pitch` and `roll` (rad).
     #[pyo3(signature = (pitch, roll, side = "left"))]
-    fn motor_targets(&self, pitch: f64, roll: f64, side: &str) -> PyResult<(f64, f64)> {
+    fn motor_targets(
+        &self,
+        py: Python<'_>,
+        pitch: f64,
+        roll: f64,
+        side: &str,
+    ) -> PyResult<(f64, f64)> {
         let (pitch, roll) = (finite_scalar("pitch", pitch)?, finite_scalar("roll", roll)?);
-        let [a, b] = self.0.motor_targets_for(self::side(side)?, pitch, roll);
+        let side = self::side(side)?;
+        let [a, b] = run(py, None, || Ok(self.0.motor_targets_for(side, pitch, roll)))?;
         Ok((a, b))
     }
 
