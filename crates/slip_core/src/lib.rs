@@ -9,9 +9,9 @@
 //!   driven by ask/tell, with a counter-based RNG and a running observation
 //!   normalizer.
 //!
-//! with [`ode`] (the DOP853 integrator under the SLIP stance), [`error`] (the
-//! one error type, naming the offending argument) and [`io`] (atomic file
-//! writes).
+//! Beside them: [`ode`] (the DOP853 integrator under the SLIP stance),
+//! [`error`] (the one error type, naming the offending argument) and [`io`]
+//! (atomic file writes).
 //!
 //! Nothing here knows of Digit (its layout, kinematics, phase controller and
 //! task are in `digit_control`), of MuJoCo or of Python (`melp_py` binds
