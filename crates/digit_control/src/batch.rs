@@ -27,7 +27,7 @@ use slip_core::error::{finite, length, positive, MelpError, Result};
 use slip_core::policy::weighted_sum;
 
 /// Most simulations in one [`BatchController`] (each holds its state and a
-/// hop reference of up to a few thousand samples).
+/// hop reference: see [`crate::config::MIN_REFERENCE_DT`] for its size).
 pub const MAX_NSIM: usize = 4096;
 
 /// The phase controller of a batch of Digit simulations.

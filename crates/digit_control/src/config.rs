@@ -8,9 +8,13 @@ use slip_core::error::{finite, positive, MelpError, Result};
 /// Longest control period (s): 10 Hz. Longer ones are not a controller of a
 /// hopping robot, and would ask the simulator for unbounded work per step.
 pub const MAX_CONTROL_DT: f64 = 0.1;
-/// Shortest sampling period (s) of the SLIP hop reference.
-pub const MIN_REFERENCE_DT: f64 = 1e-5;
-/// Largest magnitude of either `jump_height` term (m, m per m/s).
+/// Shortest sampling period (s) of the SLIP hop reference. A hop reference
+/// holds at most `(5 s of stance + 0.9 s of flight) / reference_dt` samples
+/// of 56 bytes (stance: the SLIP's `t_max`; flight: from a jump of
+/// [`MAX_JUMP_HEIGHT`]), 3.3 MB at this bound, 0.33 MB at the default 1 ms.
+pub const MIN_REFERENCE_DT: f64 = 1e-4;
+/// Largest magnitude of either `jump_height` term (m, m per m/s), and the
+/// highest jump planned (m).
 pub const MAX_JUMP_HEIGHT: f64 = 1.0;
 
 /// `Ok(())` when `value` is finite and in `[lo, hi]`.
@@ -62,7 +66,8 @@ pub struct ControllerConfig {
     pub initial_stiffness: f64,
     /// Desired jump height (m above the touchdown height) at zero speed and
     /// its growth per m/s of heading speed (paper: 0.04 m at 0, 0.15 m at
-    /// 0.52 m/s); each at most [`MAX_JUMP_HEIGHT`] in magnitude.
+    /// 0.52 m/s); each at most [`MAX_JUMP_HEIGHT`] in magnitude, and the
+    /// planned jump is clamped to `[0, MAX_JUMP_HEIGHT]`.
     pub jump_height: [f64; 2],
     /// Shin-spring compression (rad) that marks a touchdown; below it both
     /// legs count as unloaded (needed for liftoff).
@@ -199,7 +204,7 @@ mod tests {
                 ..ControllerConfig::default()
             },
             ControllerConfig {
-                reference_dt: 1e-12,
+                reference_dt: 1e-5,
                 ..ControllerConfig::default()
             },
             ControllerConfig {

@@ -1,11 +1,11 @@
 //! The SLIP hop reference planned at each touchdown: from the base's
 //! position relative to the feet, the commanded speed and the desired jump
-//! height, a stance of the SLIP model (mass and gravity of the robot,
-//! stiffness from the policy's last `stiffness` action) and the flight
-//! back to the touchdown height. The reference lives in the hop's heading
+//! height (at most [`MAX_JUMP_HEIGHT`]), a stance of the SLIP model (mass
+//! and gravity of the robot, stiffness from the policy's last `stiffness`
+//! action) and the flight back to the touchdown height. The reference lives in the hop's heading
 //! frame with its origin at the feet's midpoint at touchdown.
 
-use crate::config::ControllerConfig;
+use crate::config::{ControllerConfig, MAX_JUMP_HEIGHT};
 use crate::layout::RobotLayout;
 use slip_core::slip::{self, FlightEnd, HopReference, SlipParams, StanceOptions};
 
@@ -20,7 +20,8 @@ pub(crate) fn plan(
     speed: f64,
     stiffness_action: f64,
 ) -> HopReference {
-    let jump = (config.jump_height[0] + config.jump_height[1] * speed.abs()).max(0.0);
+    let jump =
+        (config.jump_height[0] + config.jump_height[1] * speed.abs()).clamp(0.0, MAX_JUMP_HEIGHT);
     let stiffness = (config.stiffness_scale * stiffness_action)
         .clamp(config.stiffness_bounds[0], config.stiffness_bounds[1]);
     let leg_length = relative[0].hypot(relative[2]);
