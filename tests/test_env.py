@@ -12,7 +12,6 @@ touchdown. The controller itself is also driven without physics, by feeding
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 
@@ -23,6 +22,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import melp  # noqa: F401  (registers melp/DigitHop-v0, selects OSMesa when headless)
+from melp import _core
 from melp._core import (
     ACTION_NAMES,
     ACTION_PARITY,
@@ -32,6 +32,7 @@ from melp._core import (
 )
 from melp.digit import FLOOR_GEOM, load_model, mirror_ctrl, mirror_state, standing_state
 from melp.digit.controller import DEFAULT_CONFIG, make_controller, robot_layout
+from melp.digit.kinematics import ankle_transmission, leg_kinematics
 from melp.digit.terrain import TERRAINS
 from melp.hopping import (
     RAMP_PERIOD,
@@ -206,7 +207,7 @@ def test_schedules_follow_the_curriculum_over_fifteen_seconds(model: mujoco.MjMo
     n = len(SCHEDULES)
     schedules = [HopWorld.schedule((v0, 0.0, yaw0), s, seed=5) for s in SCHEDULES]
     controller.reset(list(range(n)), np.tile(qpos, (n, 1)), np.tile(qvel, (n, 1)),
-                     json.dumps(schedules), json.dumps([{}] * n))  # fmt: skip
+                     schedules, [{}] * n)  # fmt: skip
     steps = round(15.5 / DT)
     qpos_n, qvel_n = np.tile(qpos, (n, 1)), np.tile(qvel, (n, 1))
     times, commands = np.zeros(steps), np.zeros((steps, n, 3))
@@ -358,7 +359,7 @@ def _mirror_pair_run(controller: BatchController, model: mujoco.MjModel, seed: i
     airborne = with_mirror(high, rising)
     schedules = [HopWorld.schedule((0.2, 0.1, 0.05)), HopWorld.schedule((0.2, -0.1, -0.05))]
     weights = np.stack([_parity_respecting_policy(seed)] * 2)
-    report = controller.reset([0, 1], *standing, json.dumps(schedules), json.dumps([{}, {}]))
+    report = controller.reset([0, 1], *standing, schedules, [{}, {}])
     steps = [(report["flight"].copy(), report["observation"], controller.act_policy(weights))]
     for k in range(70):
         report = controller.observe(*(standing if k < 10 else airborne))
@@ -582,15 +583,18 @@ def test_unknown_option_name_is_a_value_error_naming_it() -> None:
     ("options", "match"),
     [
         ({"terrain": "lava"}, "terrain must be one of"),
-        ({"max_seconds": -1.0}, "max_seconds must be > 0"),
+        ({"max_seconds": -1.0}, r"max_seconds must be in \(0, 3600"),
         ({"max_seconds": float("nan")}, "max_seconds must be a finite number"),
         ({"torque_limit_scale": 0.0}, r"torque_limit_scale must be in \(0, 1\]"),
         ({"push_force": (1.0, 2.0)}, "push_force must be 3 finite numbers"),
         ({"push_force": (1.0, float("nan"), 2.0)}, "push_force must be 3 finite numbers"),
-        ({"obs_noise": -0.1}, "obs_noise must be >= 0"),
+        ({"obs_noise": -0.1}, r"obs_noise: must be finite and in \[0, 1\], got -0.1"),
         ({"randomize_scales": 1.0}, r"randomize_scales must be in \[0, 1\)"),
         ({"render_mode": "bogus"}, "render_mode must be None or one of"),
-        ({"controller": {"leg_kpp": [1, 2, 3]}}, "unknown controller option 'leg_kpp'"),
+        ({"controller": {"leg_kpp": [1, 2, 3]}}, "controller: unknown option 'leg_kpp'"),
+        ({"controller": {"control_dt": 1e6}}, r"control_dt: must be finite and in \[0, 0.1\]"),
+        ({"obs_noise": 1e300}, r"obs_noise: must be finite and in \[0, 1\]"),
+        ({"obs_noise": "a"}, "HopOptions.obs_noise must be a number"),
         ({"model_path": "/no/such/digit-v3.xml"}, "Digit model file not found"),
     ],
 )
@@ -616,8 +620,12 @@ def test_a_model_lacking_a_digit_joint_is_a_value_error_naming_it(tmp_path) -> N
     [
         ({"colour": "red"}, r"unknown reset options \['colour'\]"),
         ({"schedule": "zigzag"}, "schedule must be one of"),
-        ({"command": (0.1, 0.2)}, "command must be 3 finite numbers"),
-        ({"command": (float("nan"), 0.0, 0.0)}, "command must be 3 finite numbers"),
+        ({"command": (0.1, 0.2)}, "command must be 3 numbers"),
+        ({"command": (float("nan"), 0.0, 0.0)}, "command must be finite"),
+        (
+            {"command": (1e3, 0.0, 0.0)},
+            r"command.heading_velocity: must be finite and in \[-10, 10\]",
+        ),
     ],
 )
 def test_bad_reset_options_are_value_errors(env: gymnasium.Env, options, match) -> None:
@@ -640,6 +648,80 @@ def test_bad_actions_are_value_errors(action, match) -> None:
         environment.step(action)
     environment.step(STIFFNESS_ONLY)  # still usable
     environment.close()
+
+
+# --- structured inputs cross the FFI typed ------------------------------------------
+
+
+def _bad_layout(model, path: tuple, value) -> dict:
+    layout = robot_layout(model)
+    target = layout
+    for key in path[:-1]:
+        target = target[key]
+    target[path[-1]] = value
+    return layout
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        (
+            {"layout": ("legs", 0, "qpos", 3, -1)},
+            r"layout.legs\[0\].qpos\[3\] must be a non-negative",
+        ),
+        ({"layout": ("mass", "heavy")}, "layout.mass must be a number, got 'heavy'"),
+        ({"layout": ("gear", 2, True)}, r"layout.gear\[2\] must be a number, got True"),
+        ({"layout": ("arm_qpos", [10**6] * 8)}, "layout.arm_qpos: index 1000000 out of range"),
+        ({"config": {"control_dt": float("nan")}}, "control_dt must be finite and > 0, got NaN"),
+        ({"config": {"leg_kp": [1.0, 2.0]}}, "controller.leg_kp must be a sequence of 3"),
+        ({"config": {"kp": 1.0}}, "controller: unknown option 'kp'"),
+        ({"nsim": -1}, "nsim must be a non-negative integer, got -1"),
+    ],
+)
+def test_bad_controller_inputs_name_the_field(model: mujoco.MjModel, change, match) -> None:
+    layout = robot_layout(model)
+    if "layout" in change:
+        layout = _bad_layout(model, change["layout"][:-1], change["layout"][-1])
+    with pytest.raises(ValueError, match=match):
+        BatchController(layout, leg_kinematics(model), ankle_transmission(model),
+                        change.get("nsim", 1), change.get("config"))  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("schedule", "options", "match"),
+    [
+        (
+            {"initial": {"heading_velocity": "fast"}},
+            {},
+            r"schedules\[0\].initial.heading_velocity must be a number",
+        ),
+        (
+            {"velocity_step": 0.1, "velocity_period": 0.0},
+            {},
+            "velocity_period must be finite and > 0",
+        ),
+        ({"seed": -3}, {}, r"schedules\[0\].seed must be an integer in \[0, 2\*\*64\)"),
+        ({}, {"obs_noise": float("inf")}, r"obs_noise: must be finite and in \[0, 1\]"),
+        ({}, {"noise": 0.1}, r"options\[0\]: unknown option 'noise'"),
+        ({}, [], r"options\[0\] must be a dict"),
+    ],
+)
+def test_bad_schedules_and_episode_options_name_the_field(
+    model: mujoco.MjModel, schedule, options, match
+) -> None:
+    controller = make_controller(model, nsim=1)
+    qpos, qvel = standing_state(model)
+    with pytest.raises(ValueError, match=match):
+        controller.reset([0], qpos[None], qvel[None], [schedule], [options])
+    report = controller.reset([0], qpos[None], qvel[None], [{}], [{}])  # still usable
+    assert not report["terminated"][0]
+
+
+def test_the_configuration_round_trips_through_dicts() -> None:
+    config = _core.controller_config({"control_dt": 2e-3, "leg_kp": (1, 2, 3)})
+    assert config == {**DEFAULT_CONFIG, "control_dt": 2e-3, "leg_kp": [1.0, 2.0, 3.0]}
+    assert _core.controller_config(config) == config
+    assert _core.controller_config() == DEFAULT_CONFIG == _core.default_controller_config()
 
 
 # --- divergence ----------------------------------------------------------------------

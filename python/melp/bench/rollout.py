@@ -85,15 +85,15 @@ def run(nsim: int = NSIM, threads: int | None = None, repeats: int = REPEATS) ->
 
     lengths: list[int] = []
     physics = [0.0]
-    step_physics = rollout._step
+    step_physics = rollout.simulations.step
 
-    def timed_step(ids):  # the closed loop's physics, to split its time
+    def timed_step(ids, nstep):  # the closed loop's physics, to split its time
         start = time.perf_counter()
-        unstable = step_physics(ids)
+        unstable = step_physics(ids, nstep)
         physics[0] += time.perf_counter() - start
         return unstable
 
-    rollout._step = timed_step
+    rollout.simulations.step = timed_step
     outside_physics: list[float] = []
 
     def closed_loop():

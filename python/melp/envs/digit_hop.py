@@ -11,7 +11,7 @@ import numpy as np
 
 from melp import rendering
 from melp._core import ACTION_NAMES, OBSERVATION_NAMES
-from melp.hopping import SCHEDULES, HopOptions, HopWorld, instabilities
+from melp.hopping import HopLoop, HopOptions, HopWorld, SingleSimulation
 
 RESET_OPTIONS = ("command", "schedule")
 
@@ -90,10 +90,10 @@ class DigitHopEnv(gym.Env):
     | slope_deg | float | 0.0 | slope of "slope" (deg, positive = uphill along +x) |
     | step_height | float | 0.05 | step height of "steps", bump height of "rough" (m) |
     | push_force | (fx, fy, fz) | (0, 0, 0) | force on the base during every stance (N, world) |
-    | obs_noise | float | 0.0 | std of Gaussian noise on the observations (their units) |
+    | obs_noise | float | 0.0 | std of Gaussian noise on the observations (their units), in [0, 1] |
     | randomize_scales | float | 0.0 | controller scale factors × U[1−r, 1+r] per episode |
     | torque_limit_scale | float | 1.0 | motor torque limits × this, in (0, 1] |
-    | max_seconds | float | 15.0 | episode length (s) |
+    | max_seconds | float | 15.0 | episode length (s), in (0, 3600] |
     | terrain_seed | int | 0 | seed of the "rough" height field |
     | controller | dict | {} | controller constants to override (digit.controller.DEFAULT_CONFIG) |
     | render_mode | str \\| None | None | "rgb_array" (offscreen, headless), "human" (viewer) |
@@ -148,6 +148,7 @@ class DigitHopEnv(gym.Env):
         self.model = self.world.model
         self.data = mujoco.MjData(self.model)
         self.controller = self.world.controller(nsim=1)
+        self._loop = HopLoop(self.world, SingleSimulation(self.model, self.data), self.controller)
         self.render_mode = render_mode
         self.width, self.height = width, height
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (14,), np.float64)
@@ -165,19 +166,10 @@ class DigitHopEnv(gym.Env):
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
             raise ValueError(f"unknown reset options {unknown}; known: {list(RESET_OPTIONS)}")
-        schedule = options.get("schedule", "constant")
-        if schedule not in SCHEDULES:
-            raise ValueError(f"schedule must be one of {SCHEDULES}, got {schedule!r}")
         command = options.get("command", (0.0, 0.0, 0.0))
         episode_seed = self.world.episode_seed(self.np_random)
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:] = self.world.initial_qpos
-        self.data.qvel[:] = self.world.initial_qvel
-        self._report = self.world.reset_controller(
-            self.controller, [0], self.data.qpos[None], self.data.qvel[None],
-            [self.world.schedule(command, schedule, episode_seed)], [episode_seed],
-        )  # fmt: skip
-        mujoco.mj_forward(self.model, self.data)
+        schedule = self.world.schedule(command, options.get("schedule", "constant"), episode_seed)
+        self._report = self._loop.reset([schedule], [episode_seed])
         self._steps = 0
         if self.render_mode == "human":
             self.render()
@@ -190,14 +182,7 @@ class DigitHopEnv(gym.Env):
         if self._report is None:
             raise ValueError("call reset() before step()")
         ctrl = self.controller.act(action[None])
-        self.data.ctrl[:] = ctrl[0]
-        self.world.push(self.data.xfrc_applied[None], ~self._report["flight"])
-        warnings = instabilities(self.data)
-        mujoco.mj_step(self.model, self.data, nstep=self.world.substeps)
-        qpos = self.data.qpos[None].copy()
-        if instabilities(self.data) > warnings:
-            qpos[:] = np.nan  # MuJoCo reset the unstable simulation: report divergence
-        self._report = self.controller.observe(qpos, self.data.qvel[None])
+        self._report, _ = self._loop.step(ctrl)
         self._steps += 1
         terminated = bool(self._report["terminated"][0])
         truncated = not terminated and self._steps >= self.world.max_steps
