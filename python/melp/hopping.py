@@ -297,7 +297,8 @@ class Simulations(Protocol):
     """(n, nbody, 6), live."""
 
     def reset(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        """Every simulation back to the model's defaults, then at ``(qpos, qvel)`` ((n, nq), (n, nv))."""
+        """Every simulation back to the model's defaults, then at ``qpos`` (n, nq),
+        ``qvel`` (n, nv)."""
 
     def step(self, ids: np.ndarray, nstep: int) -> np.ndarray:
         """Steps simulations ``ids`` ``nstep`` times; returns the (n,) mask of those
