@@ -447,7 +447,7 @@ def test_shin_springs_mark_touchdown_only_when_they_compress(model: mujoco.MjMod
         qpos[2] = world.initial_qpos[2] + 0.5 * k * DT
         phases.append(bool(controller.observe(qpos[None], qvel[None])["flight"][0]))
     assert phases[-1], "no liftoff while rising with unloaded springs"
-    qvel[2] = -0.5
+    qpos[2], qvel[2] = world.initial_qpos[2], -0.5  # back down, soles on the ground
     qpos[shin] = 2 * DEFAULT_CONFIG["touchdown_deflection"]  # extension swing
     report = controller.observe(qpos[None], qvel[None])
     assert report["flight"][0] and report["touchdowns"][0] == 0, "extension taken for a landing"

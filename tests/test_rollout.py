@@ -54,7 +54,7 @@ def test_results_have_one_entry_per_simulation_and_logs_on_request() -> None:
     shapes = {k: v.shape for k, v in logged.logs.items()}
     assert shapes == {
         "observation": (50, 3, 14), "reward": (50, 3), "flight": (50, 3),
-        "base_position": (50, 3, 3),
+        "base_position": (50, 3, 3), "foot_contact": (50, 3, 2),
     }, shapes  # fmt: skip
     np.testing.assert_array_equal(logged.returns, result.returns)
     np.testing.assert_allclose(logged.logs["reward"].sum(axis=0), logged.returns, rtol=1e-12)

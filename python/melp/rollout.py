@@ -23,7 +23,9 @@ Rules that matter:
 * A simulation that goes unstable ends its episode with ``diverged`` set;
   the others run on.
 * ``log=True`` returns per-step arrays (T, B, ...) of observations, actions
-  are not logged (they are ``W s``), rewards, flight flags and base positions.
+  are not logged (they are ``W s``), rewards, flight flags and base positions,
+  and ``foot_contact`` (T, B, 2): whether each sole touches the ground, from
+  MuJoCo's collision detection at the logged state (:mod:`melp.digit.contacts`).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ import mujoco.batch
 import numpy as np
 from gymnasium.utils import seeding
 
+from melp.digit.contacts import FootContacts
 from melp.hopping import UNSTABLE, HopOptions, HopWorld
 
 
@@ -112,6 +115,8 @@ class BatchRollout:
         running = ~report["terminated"]  # the controller's flags are sticky
         seen = [report["observation"]]
         logs = {"observation": [], "reward": [], "flight": [], "base_position": []} if log else None
+        if logs is not None:  # the soles' contacts, for melp.digit.contacts.phase_agreement
+            feet, logs["foot_contact"] = FootContacts(world.model), []
         for _ in range(steps):
             ids = np.flatnonzero(running)
             if ids.size == 0:
@@ -131,6 +136,7 @@ class BatchRollout:
                 logs["reward"].append(report["reward"])
                 logs["flight"].append(report["flight"])
                 logs["base_position"].append(self._qpos[:, :3].copy())
+                logs["foot_contact"].append(feet.flags(self._qpos))
         return RolloutResult(
             returns=returns,
             lengths=lengths,

@@ -133,8 +133,10 @@ impl BatchController {
             sim.ik_guess = [[0.0; 4]; 2];
             let base = Base::from_state(&sim.qpos, &sim.qvel);
             let feet = sim.feet_world(&self.legs, &self.layout, &base);
+            let soles = sim.sole_heights(&self.legs, &self.layout, &base);
+            let ground = soles[0].min(soles[1]);
             sim.phase = Phase::Stance;
-            phase::touchdown(&self.config, &self.layout, sim, &base, &feet, true);
+            phase::touchdown(&self.config, &self.layout, sim, &base, &feet, ground, true);
             sim.liftoff_foot_x = [0.0; 2];
             reports.push(observation::observe(&self.config, sim, &base, false));
         }

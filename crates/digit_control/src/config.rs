@@ -2,6 +2,8 @@
 //! torque and foot scales, PD gains, SLIP stiffness range, jump height,
 //! phase thresholds, reward weights and termination limits.
 
+use crate::phase::TouchdownRule;
+use crate::reference::SlipOrigin;
 use serde::{Deserialize, Serialize};
 use slip_core::error::{finite, positive, MelpError, Result};
 
@@ -43,9 +45,36 @@ pub struct ControllerConfig {
     /// its growth per m/s of heading speed (paper: 0.04 m at 0, 0.15 m at
     /// 0.52 m/s).
     pub jump_height: [f64; 2],
-    /// Shin-spring compression (rad) that marks a touchdown; below it both
-    /// legs count as unloaded (needed for liftoff).
+    /// Which test marks a touchdown ([`TouchdownRule`]; the paper's:
+    /// `shin_spring`).
+    pub touchdown_rule: TouchdownRule,
+    /// Shin-spring compression (rad) that marks a touchdown. 2 mrad: the
+    /// least of 2, 3, 4, 5, 10 mrad with no false touchdown in the warm
+    /// start's 15 s episodes at 0–0.3 m/s under `shin_spring_near_ground`;
+    /// it fires 2–4 ms (median) after the first contact, 10 mrad (the value
+    /// before, and the one for `shin_spring`, which has nothing else to
+    /// tell a swing from a landing) 6–9 ms.
     pub touchdown_deflection: f64,
+    /// Under `shin_spring_near_ground`, the highest (m) a sole's lowest
+    /// corner may be above the ground height found at the last touchdown
+    /// for its spring to mark a touchdown. 1.5 cm: 1 and 2 cm gave the
+    /// same phases in the warm start's episodes, 3 cm let a swinging foot
+    /// touch down at 0.1 and 0.3 m/s; springs swinging in flight compress
+    /// by up to 80 mrad, as much as in a landing. It is also the largest
+    /// step up (or slope rise per hop) a landing is recognised on.
+    pub touchdown_clearance: f64,
+    /// Shin-spring compression (rad) below which both legs count as
+    /// unloaded, which a liftoff needs (10 mrad, the touchdown threshold
+    /// it shared before).
+    pub liftoff_deflection: f64,
+    /// The point whose SLIP hop is planned and tracked ([`SlipOrigin`];
+    /// the paper's: `base`) and, for `centre_of_mass`, its offset from the
+    /// base origin (m, base frame): the model's centre of mass standing
+    /// (MuJoCo's `subtree_com` of the standing state, −4.7 cm in x,
+    /// −4.5 cm in z). The default is the base: from the centre of mass the
+    /// warm start, tuned from the base, falls within 3 s at 0 and 0.1 m/s.
+    pub slip_origin: SlipOrigin,
+    pub com_offset: [f64; 3],
     /// Shortest stance and flight phases (s) before a phase change counts.
     pub min_phase_time: f64,
     /// Sampling period (s) of the SLIP hop reference.
@@ -78,7 +107,12 @@ impl Default for ControllerConfig {
             stiffness_bounds: [2e3, 1e5],
             initial_stiffness: 1e4,
             jump_height: [0.04, 0.11 / 0.52],
-            touchdown_deflection: 0.01,
+            touchdown_rule: TouchdownRule::ShinSpringNearGround,
+            touchdown_deflection: 0.002,
+            touchdown_clearance: 0.015,
+            liftoff_deflection: 0.01,
+            slip_origin: SlipOrigin::Base,
+            com_offset: [-0.047, 0.0, -0.045],
             min_phase_time: 0.05,
             reference_dt: 1e-3,
             reward_weights: [100.0, 100.0, 30.0, 10.0],
@@ -122,8 +156,11 @@ impl ControllerConfig {
         finite("foot_offset", &self.foot_offset)?;
         finite("ankle_offset", &self.ankle_offset)?;
         finite("jump_height", &self.jump_height)?;
+        finite("com_offset", &self.com_offset)?;
         for (name, v) in [
             ("touchdown_deflection", self.touchdown_deflection),
+            ("touchdown_clearance", self.touchdown_clearance),
+            ("liftoff_deflection", self.liftoff_deflection),
             ("min_phase_time", self.min_phase_time),
             ("max_tilt", self.max_tilt),
             ("min_height", self.min_height),

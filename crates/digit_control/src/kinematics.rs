@@ -227,6 +227,33 @@ impl LegKinematics {
         p.into()
     }
 
+    /// Points fixed to the toe-roll (last) body, given in its frame (m), in
+    /// the base frame (m) of the left leg with all eight chain joints at
+    /// `angles`: the corners of the sole, say.
+    pub fn chain_points<const N: usize>(
+        &self,
+        angles: &[f64; CHAIN_BODIES],
+        points: &[[f64; 3]; N],
+    ) -> [[f64; 3]; N] {
+        let (origin, rotation) = self.last_frame(angles);
+        points.map(|p| (origin + rotation * Vector3::from(p)).into())
+    }
+
+    /// Origin and orientation of the toe-roll body in the base frame.
+    fn last_frame(&self, angles: &[f64; CHAIN_BODIES]) -> (Vector3<f64>, Matrix3<f64>) {
+        let mut rotation = Matrix3::identity();
+        let mut origin = Vector3::zeros();
+        let bodies = self.positions.iter().zip(&self.rotations).zip(&self.axes);
+        for (((position, turn), axis), &angle) in bodies.zip(angles) {
+            origin += rotation * position;
+            rotation *= turn;
+            if angle != 0.0 {
+                rotation *= Rotation3::from_axis_angle(axis, angle).matrix();
+            }
+        }
+        (origin, rotation)
+    }
+
     /// Sole position, joint origins and world joint axes for `angles`.
     fn chain(
         &self,
@@ -443,6 +470,17 @@ mod tests {
         let p = leg().foot_position(&[0.0; 4]);
         let expected = [0.05, 0.1, -(0.05 * 4.0 + 0.8 + 0.03)];
         assert!(distance(&p, &expected) < 1e-12, "{p:?}");
+    }
+
+    #[test]
+    fn chain_points_move_with_the_toe_roll_body_like_the_sole() {
+        let leg = leg();
+        let angles = [0.2, -0.1, 0.4, -0.7, 0.05, 0.6, -0.3, 0.2];
+        let sole = leg.chain_position(&angles);
+        let [p, q] = leg.chain_points(&angles, &[synthetic().sole, [0.15, 0.03, 0.0]]);
+        assert!(distance(&p, &sole) < 1e-12, "{p:?} {sole:?}");
+        // A point 0.1 m along the toe-roll body's x stays 0.1 m from the sole.
+        assert!((distance(&q, &sole) - 0.1).abs() < 1e-12, "{q:?}");
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! Where the controller finds Digit in MuJoCo's arrays: the `qpos`/`qvel`
 //! addresses of each leg's joints, the actuators it drives, the arms held
-//! by PD, and the physical constants (gears, torque limits, mass, gravity)
-//! the controller needs. Built by name from a model in
+//! by PD, and the physical constants (gears, torque limits, mass, gravity,
+//! the soles' corners) the controller needs. Built by name from a model in
 //! `melp.digit.controller.robot_layout`.
 
 use serde::{Deserialize, Serialize};
@@ -41,6 +41,10 @@ pub struct RobotLayout {
     pub mass: f64,
     /// Gravitational acceleration (m/s², pointing down): the SLIP gravity.
     pub gravity: f64,
+    /// The four corners of the left sole (m, in the left toe-roll body's
+    /// frame); the right sole is their mirror image. The phase machine
+    /// finds the feet's height above the ground from them.
+    pub sole_corners: [[f64; 3]; 4],
 }
 
 /// Index of each joint in a leg's joint lists ([`LegLayout::qpos`],
@@ -61,7 +65,8 @@ pub const LEG_SIGN: [f64; 2] = [1.0, -1.0];
 
 impl RobotLayout {
     /// Every index within the model's arrays, lengths that agree, finite
-    /// arm targets, positive gears, limits, mass and gravity.
+    /// arm targets and sole corners, positive gears, limits, mass and
+    /// gravity.
     pub fn validate(&self) -> Result<()> {
         let in_range = |name: &'static str, values: &[usize], bound: usize| -> Result<()> {
             match values.iter().find(|&&v| v >= bound) {
@@ -87,6 +92,7 @@ impl RobotLayout {
         length("layout.gear", self.gear.len(), self.nu)?;
         length("layout.ctrl_limit", self.ctrl_limit.len(), self.nu)?;
         finite("layout.arm_targets", &self.arm_targets)?;
+        finite("layout.sole_corners", self.sole_corners.as_flattened())?;
         for (name, values) in [
             ("layout.gear", &self.gear),
             ("layout.ctrl_limit", &self.ctrl_limit),

@@ -42,7 +42,8 @@ pub use config::ControllerConfig;
 pub use kinematics::{LegDescription, LegKinematics, Side};
 pub use layout::{LegLayout, RobotLayout};
 pub use observation::StepReport;
-pub use phase::Phase;
+pub use phase::{Phase, TouchdownRule};
+pub use reference::SlipOrigin;
 pub use spaces::{
     ACTION_NAMES, ACTION_PARITY, N_ACT, N_OBS, OBSERVATION_NAMES, OBSERVATION_PARITY,
 };

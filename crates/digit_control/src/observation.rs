@@ -6,6 +6,7 @@
 use crate::config::ControllerConfig;
 use crate::frames::{to_heading, wrap_angle, Base};
 use crate::phase::Phase;
+use crate::reference::slip_point;
 use crate::simulation::Simulation;
 use crate::spaces::N_OBS;
 use crate::task::{self, Command};
@@ -44,8 +45,9 @@ pub(crate) fn observe(
     let command = sim.schedule.at(sim.time - sim.schedule_start);
     let tau = sim.time - sim.touchdown_time;
     let reference = sim.reference.at(tau);
-    let position = sim.base_in_hop_frame(base);
-    let velocity = to_heading(sim.origin_yaw, &base.velocity);
+    let (point, point_velocity) = slip_point(config, base);
+    let position = sim.in_hop_frame(&point);
+    let velocity = to_heading(sim.origin_yaw, &point_velocity);
     let heading_velocity = to_heading(base.yaw, &base.velocity)[0];
     let lateral_reference = command.lateral_velocity * tau;
     let yaw_error = wrap_angle(command.heading_yaw - base.yaw);
@@ -77,7 +79,8 @@ pub(crate) fn observe(
         hop_velocity_error,
         sim.phase == Phase::Flight,
     );
-    sim.done = task::terminated(config, base.roll, base.pitch, position[2]);
+    let base_height = sim.in_hop_frame(&base.position)[2];
+    sim.done = task::terminated(config, base.roll, base.pitch, base_height);
     StepReport {
         observation,
         reward: if rewarded { reward } else { 0.0 },

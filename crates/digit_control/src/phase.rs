@@ -1,17 +1,26 @@
 //! The phase machine: stance or flight, from the simulator's state.
 //!
-//! Touchdown when a shin spring compresses past `touchdown_deflection`;
-//! liftoff when the base is back at its touchdown height, rising, and both
-//! shin springs are unloaded. Neither counts before `min_phase_time` in the
-//! current phase. A touchdown closes the last hop (its mean velocity) and
-//! plans the next one ([`crate::reference`]); the start of an episode is a
-//! touchdown too.
+//! Touchdown ([`TouchdownRule`]) when a shin spring compresses past
+//! `touchdown_deflection` and, by default, that leg's sole is near the
+//! ground: its lowest corner (from the leg's kinematics) less than
+//! `touchdown_clearance` above the ground height found at the last
+//! touchdown. The spring alone cannot tell a landing from a swing: a leg
+//! swinging in flight flexes it as much as a landing does, and the
+//! warm start at 0.2 m/s touched down in mid-air 6 times in 11 on the
+//! spring alone. Liftoff when the hop's point ([`crate::reference::SlipOrigin`])
+//! is back at its touchdown height, rising, and both shin springs are
+//! unloaded (below `liftoff_deflection`): the paper's test, which also
+//! keeps a short skip of the feet late in a stance inside that stance
+//! rather than starting a new hop. Neither counts before `min_phase_time`
+//! in the current phase. A touchdown closes the last hop (its mean
+//! velocity) and plans the next one ([`crate::reference`]); the start of an
+//! episode is a touchdown too.
 
 use crate::config::ControllerConfig;
 use crate::frames::{to_heading, Base};
 use crate::kinematics::LegKinematics;
 use crate::layout::{RobotLayout, LEG_SIGN, SHIN};
-use crate::reference;
+use crate::reference::{self, slip_point};
 use crate::simulation::Simulation;
 use serde::{Deserialize, Serialize};
 
@@ -22,21 +31,36 @@ pub enum Phase {
     Flight,
 }
 
+/// Which test marks a touchdown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TouchdownRule {
+    /// The paper's (section II.C): a shin spring compressed past
+    /// `touchdown_deflection`.
+    ShinSpring,
+    /// The paper's test on a leg whose sole is near the ground: its lowest
+    /// corner less than `touchdown_clearance` above the ground height.
+    ShinSpringNearGround,
+}
+
 /// A touchdown: closes the last hop (unless `first`, the start of an
-/// episode) and plans the next one from the state.
+/// episode) and plans the next one from the state; `ground_height` (m,
+/// world) is the lowest sole corner now.
 pub(crate) fn touchdown(
     config: &ControllerConfig,
     layout: &RobotLayout,
     sim: &mut Simulation,
     base: &Base,
     feet: &[[f64; 3]; 2],
+    ground_height: f64,
     first: bool,
 ) {
+    let (point, _) = slip_point(config, base);
     if !first {
         let hop_time = sim.time - sim.touchdown_time;
-        let x = sim.base_in_hop_frame(base)[0];
+        let x = sim.in_hop_frame(&point)[0];
         if hop_time > 0.0 {
-            sim.hop_velocity = (x - sim.touchdown_base_x) / hop_time;
+            sim.hop_velocity = (x - sim.touchdown_x) / hop_time;
         }
         sim.touchdowns += 1;
     }
@@ -46,8 +70,9 @@ pub(crate) fn touchdown(
     sim.touchdown_time = sim.time;
     sim.phase = Phase::Stance;
     sim.phase_start = sim.time;
-    let relative = sim.base_in_hop_frame(base);
-    sim.touchdown_base_x = relative[0];
+    sim.ground_height = ground_height;
+    let relative = sim.in_hop_frame(&point);
+    sim.touchdown_x = relative[0];
     sim.touchdown_height = relative[2];
     sim.reference = reference::plan(
         config,
@@ -65,14 +90,22 @@ pub(crate) fn touchdown(
     }
 }
 
-/// The larger compression (rad) of the two shin springs: the deflection
-/// toward loading (negative shin angle in the left leg's convention). After
+/// The compression (rad) of each shin spring: its deflection toward
+/// loading (negative shin angle in the left leg's convention). After
 /// liftoff a spring swings past its rest angle the other way, which is not
 /// a load.
-fn shin_compression(layout: &RobotLayout, sim: &Simulation) -> f64 {
-    (0..2)
-        .map(|leg| -LEG_SIGN[leg] * sim.qpos[layout.legs[leg].qpos[SHIN]])
-        .fold(f64::NEG_INFINITY, f64::max)
+fn shin_compressions(layout: &RobotLayout, sim: &Simulation) -> [f64; 2] {
+    std::array::from_fn(|leg| -LEG_SIGN[leg] * sim.qpos[layout.legs[leg].qpos[SHIN]])
+}
+
+/// Whether a leg with this spring `compression` (rad) and its sole's
+/// lowest corner `clearance` (m) above the ground has landed.
+fn landed(config: &ControllerConfig, compression: f64, clearance: f64) -> bool {
+    let near_ground = match config.touchdown_rule {
+        TouchdownRule::ShinSpring => true,
+        TouchdownRule::ShinSpringNearGround => clearance < config.touchdown_clearance,
+    };
+    compression > config.touchdown_deflection && near_ground
 }
 
 /// Advances the phase of `sim` from its current state (see the module docs).
@@ -89,9 +122,12 @@ pub(crate) fn update(
     }
     match sim.phase {
         Phase::Stance => {
-            let height = sim.base_in_hop_frame(base)[2];
-            let unloaded = shin_compression(layout, sim) < config.touchdown_deflection;
-            if height >= sim.touchdown_height && base.velocity[2] > 0.0 && unloaded {
+            let (point, velocity) = slip_point(config, base);
+            let height = sim.in_hop_frame(&point)[2];
+            let unloaded = shin_compressions(layout, sim)
+                .iter()
+                .all(|&c| c < config.liftoff_deflection);
+            if height >= sim.touchdown_height && velocity[2] > 0.0 && unloaded {
                 sim.phase = Phase::Flight;
                 sim.phase_start = sim.time;
                 sim.stance_duration = in_phase;
@@ -103,10 +139,56 @@ pub(crate) fn update(
             }
         }
         Phase::Flight => {
-            if shin_compression(layout, sim) > config.touchdown_deflection {
-                let feet = sim.feet_world(legs, layout, base);
-                touchdown(config, layout, sim, base, &feet, false);
+            let compression = shin_compressions(layout, sim);
+            let soles = sim.sole_heights(legs, layout, base);
+            if (0..2).any(|leg| landed(config, compression[leg], soles[leg] - sim.ground_height)) {
+                let (feet, ground) = (sim.feet_world(legs, layout, base), soles[0].min(soles[1]));
+                touchdown(config, layout, sim, base, &feet, ground, false);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(touchdown_rule: TouchdownRule) -> ControllerConfig {
+        ControllerConfig {
+            touchdown_rule,
+            ..ControllerConfig::default()
+        }
+    }
+
+    #[test]
+    fn a_compressed_spring_high_above_the_ground_is_a_swing_not_a_landing() {
+        let c = config(TouchdownRule::ShinSpringNearGround);
+        let compressed = 10.0 * c.touchdown_deflection;
+        assert!(!landed(&c, compressed, 0.05), "5 cm up");
+        assert!(!landed(&c, compressed, c.touchdown_clearance + 1e-6));
+        assert!(landed(&c, compressed, c.touchdown_clearance - 1e-6));
+        assert!(
+            landed(&c, compressed, -0.001),
+            "sole pressed into the ground"
+        );
+    }
+
+    #[test]
+    fn a_sole_on_the_ground_lands_only_once_its_spring_compresses() {
+        let c = config(TouchdownRule::ShinSpringNearGround);
+        assert!(!landed(&c, 0.0, 0.0));
+        assert!(!landed(&c, 0.5 * c.touchdown_deflection, 0.0));
+        assert!(
+            !landed(&c, -10.0 * c.touchdown_deflection, 0.0),
+            "extension"
+        );
+        assert!(landed(&c, 1.5 * c.touchdown_deflection, 0.0));
+    }
+
+    #[test]
+    fn the_papers_rule_takes_any_compression_for_a_landing() {
+        let c = config(TouchdownRule::ShinSpring);
+        assert!(landed(&c, 1.5 * c.touchdown_deflection, 0.5), "50 cm up");
+        assert!(!landed(&c, 0.5 * c.touchdown_deflection, 0.0));
     }
 }

@@ -1,7 +1,8 @@
 //! The controller's memory of one simulation: its last state, clock, phase,
 //! the hop being tracked, the command and perturbations of its episode,
 //! and the last action. Also the geometry read from that state: each leg's
-//! joints in the left leg's convention and the soles in the world.
+//! joints in the left leg's convention, the soles in the world and their
+//! height.
 
 use crate::config::ControllerConfig;
 use crate::frames::{to_heading, Base};
@@ -35,10 +36,14 @@ pub(crate) struct Simulation {
     pub(crate) origin: [f64; 3],
     pub(crate) origin_yaw: f64,
     pub(crate) touchdown_time: f64,
+    /// Height of the hop's point above the origin at the touchdown (m).
     pub(crate) touchdown_height: f64,
-    /// Base x (heading frame of the hop) at the last touchdown, for the
-    /// mean hop velocity.
-    pub(crate) touchdown_base_x: f64,
+    /// The ground's height (m, world): the lowest sole corner at the last
+    /// touchdown.
+    pub(crate) ground_height: f64,
+    /// x of the hop's point (heading frame of the hop) at the last
+    /// touchdown, for the mean hop velocity.
+    pub(crate) touchdown_x: f64,
     pub(crate) hop_velocity: f64,
     pub(crate) stance_duration: f64,
     /// Foot x relative to the base (heading frame) at liftoff, per leg.
@@ -73,7 +78,8 @@ impl Simulation {
             origin_yaw: 0.0,
             touchdown_time: 0.0,
             touchdown_height: 0.0,
-            touchdown_base_x: 0.0,
+            ground_height: 0.0,
+            touchdown_x: 0.0,
             hop_velocity: 0.0,
             stance_duration: 0.0,
             liftoff_foot_x: [0.0; 2],
@@ -116,9 +122,29 @@ impl Simulation {
         })
     }
 
-    /// Base position relative to the hop's origin, in the hop's heading frame.
-    pub(crate) fn base_in_hop_frame(&self, base: &Base) -> [f64; 3] {
-        let d: [f64; 3] = std::array::from_fn(|i| base.position[i] - self.origin[i]);
+    /// Height (m, world) of each sole's lowest corner.
+    pub(crate) fn sole_heights(
+        &self,
+        legs: &LegKinematics,
+        layout: &RobotLayout,
+        base: &Base,
+    ) -> [f64; 2] {
+        std::array::from_fn(|leg| {
+            let (q, _) = self.leg_joints(layout, leg);
+            let joints: [f64; 8] = std::array::from_fn(|j| q[j]);
+            legs.chain_points(&joints, &layout.sole_corners)
+                .iter()
+                .map(|p| {
+                    let mirrored = [p[0], LEG_SIGN[leg] * p[1], p[2]];
+                    base.position[2] + base.to_world(&mirrored)[2]
+                })
+                .fold(f64::INFINITY, f64::min)
+        })
+    }
+
+    /// A world point relative to the hop's origin, in the hop's heading frame.
+    pub(crate) fn in_hop_frame(&self, point: &[f64; 3]) -> [f64; 3] {
+        let d: [f64; 3] = std::array::from_fn(|i| point[i] - self.origin[i]);
         to_heading(self.origin_yaw, &d)
     }
 }

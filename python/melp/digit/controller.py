@@ -25,10 +25,20 @@ from melp._core import BatchController, default_controller_config
 
 from . import figures as fig
 from .kinematics import ankle_transmission, leg_kinematics
-from .model import SIDES
+from .model import SIDES, sole_corners
 
 DEFAULT_CONFIG: dict[str, Any] = json.loads(default_controller_config())
 """The controller's constants (SI units, rad), by name."""
+PAPER_PHASE_DETECTION: dict[str, Any] = {
+    "touchdown_rule": "shin_spring",
+    "touchdown_deflection": 0.01,
+    "slip_origin": "base",
+}
+"""Overrides of :data:`DEFAULT_CONFIG` for the paper's phase detection exactly
+(section II.C): touchdown on a shin spring's compression alone (10 mrad, as in
+this project before), the SLIP hop planned from the base origin. The default
+also asks the landing sole to be near the ground (``touchdown_rule``
+``shin_spring_near_ground``), with a lower threshold."""
 
 LEG_JOINT_ORDER = (
     "hip-roll", "hip-yaw", "hip-pitch", "knee", "shin", "tarsus",
@@ -92,6 +102,7 @@ def robot_layout(model: mujoco.MjModel) -> dict[str, Any]:
         "ctrl_limit": [float(c) for c in model.actuator_ctrlrange[:, 1]],
         "mass": float(mujoco.mj_getTotalmass(model)),
         "gravity": float(-model.opt.gravity[2]),
+        "sole_corners": sole_corners("left").tolist(),
     }
 
 

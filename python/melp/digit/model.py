@@ -275,20 +275,37 @@ def _quat(euler_deg: tuple[float, ...]) -> np.ndarray:
     return quat
 
 
+def _foot_box(side: str) -> tuple[np.ndarray, np.ndarray, tuple[float, ...]]:
+    """The foot box of ``side`` in the toe-roll frame: centre (m), rotation
+    matrix (box axes as columns) and half-sizes (m)."""
+    box = fig.FOOT_BOX
+    if side == "right":
+        box = dataclasses.replace(box, pos=_flip(box.pos), euler=_flip_euler(box.euler))
+    rotation = np.zeros(9)
+    mujoco.mju_quat2Mat(rotation, _quat(box.euler))
+    return np.array(box.pos), rotation.reshape(3, 3), box.size
+
+
 def _sole_frame(side: str) -> tuple[np.ndarray, np.ndarray]:
     """Sole-centre position (m) and orientation quaternion in the toe-roll frame.
 
     The sole is the -z face of the foot box; the frame has the orientation of
     the reference's ``foot`` marker body (x forward along the foot, z normal).
     """
-    box, foot = fig.FOOT_BOX, fig.FOOT_MARKER
-    if side == "right":
-        box = dataclasses.replace(box, pos=_flip(box.pos), euler=_flip_euler(box.euler))
-        foot = mirrored(foot)
-    box_rot = np.zeros(9)
-    mujoco.mju_quat2Mat(box_rot, _quat(box.euler))
-    centre = np.array(box.pos) - box_rot.reshape(3, 3)[:, 2] * box.size[2]
-    return centre, _quat(foot.euler)
+    centre, rotation, size = _foot_box(side)
+    foot = fig.FOOT_MARKER if side == "left" else mirrored(fig.FOOT_MARKER)
+    return centre - rotation[:, 2] * size[2], _quat(foot.euler)
+
+
+def sole_corners(side: str = "left") -> np.ndarray:
+    """The four corners of a sole (the -z face of the foot box), (4, 3), in
+    metres in the toe-roll body's frame, the same in both models. The phase
+    controller finds a foot's height above the ground from them."""
+    if side not in SIDES:
+        raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+    centre, rotation, (sx, sy, sz) = _foot_box(side)
+    face = np.array([[x, y, -sz] for x in (-sx, sx) for y in (-sy, sy)])
+    return centre + face @ rotation.T
 
 
 def _check_required(spec: mujoco.MjSpec, source: str) -> None:

@@ -30,8 +30,10 @@ class DigitHopEnv(gym.Env):
     kinematics and joint PD; hip yaw by PD to its target; arms held by PD. The
     action is for the left leg; the right leg receives its mirror image (the
     lateral actions negated: the paper's F = ±1). Touchdown is detected from the
-    shin spring's deflection, liftoff when the base is back at its touchdown
-    height.
+    shin spring's deflection on a leg whose sole is near the ground (from the
+    leg's kinematics; ``controller=PAPER_PHASE_DETECTION`` of
+    ``melp.digit.controller`` for the paper's spring-only test), liftoff when
+    the base is back at its touchdown height.
 
     ## Action Space
     ``Box(-10, 10, (14,), float64)``, dimensionless (scaled by the controller):

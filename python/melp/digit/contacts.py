@@ -1,0 +1,220 @@
+"""Which feet touch the ground, from MuJoCo's own collision detection, and how
+well a controller's stance/flight phase agrees with it.
+
+    from melp.digit.contacts import FootContacts, phase_agreement
+
+    feet = FootContacts(model)                  # the soles and the ground of this model
+    touching = feet.flags(data.qpos)            # (2,) bool: left, right sole on the ground
+    ...                                         # per control step: log flight, touching
+    result = phase_agreement(flight, touching, dt=0.001)
+    result.agreement, result.false_touchdowns, result.median_delay_s
+
+Rules that matter:
+
+* A foot touches the ground when MuJoCo's collision detection, run at the
+  given ``qpos``, finds an active contact between a geom of its toe-roll body
+  and a geom of the world body (the floor, a slope, the steps or the height
+  field of every terrain). The flags are computed on a private ``MjData``:
+  the caller's data is never written, so measuring cannot change a run.
+* ``phase_agreement`` takes per-control-step logs of one episode:
+  ``flight[k]`` (the controller's phase after step ``k``) and ``touching[k]``
+  (the flags of the same state, (T,) or (T, 2)). The physical phase is flight
+  when no foot touches. A touchdown is a step where the controller goes from
+  flight to stance; it is false when no foot touches then. Its delay is
+  counted from the first contact after the last real flight, a spell of at
+  least ``min_flight_s`` without contact (so a 1 ms flicker of the contact
+  does not restart the clock).
+* It is the same measurement for every controller (MELP, Raibert,
+  SLIP-tracking): it only reads logs.
+
+``python -m melp.digit.contacts [--commands 0,0.1,0.2,0.3] [--seconds 15]
+[--paper]`` prints these figures for the shipped warm start (``--paper``: with
+the paper's phase detection, :data:`melp.digit.controller.PAPER_PHASE_DETECTION`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+
+import mujoco
+import numpy as np
+
+from .model import FOOT_BODIES, SIDES
+
+
+class FootContacts:
+    """Per-foot contact flags of a Digit model (either model, any terrain)."""
+
+    def __init__(self, model: mujoco.MjModel):
+        try:
+            bodies = [model.body(FOOT_BODIES[side]).id for side in SIDES]
+        except KeyError:
+            raise ValueError(f"the model has no foot bodies {list(FOOT_BODIES.values())}") from None
+        self.model = model
+        self._data = mujoco.MjData(model)
+        self._foot_of_body = {body: leg for leg, body in enumerate(bodies)}
+        self._ground = set(np.flatnonzero(model.geom_bodyid == 0).tolist())
+        if not self._ground:
+            raise ValueError("the model has no ground geom (no geom on the world body)")
+
+    def flags(self, qpos: np.ndarray) -> np.ndarray:
+        """(2,) bool: whether the left and right soles touch the ground at
+        ``qpos`` (nq,); ``qpos`` may also be (n, nq), giving (n, 2)."""
+        qpos = np.asarray(qpos, dtype=np.float64)
+        nq = self.model.nq
+        if qpos.ndim not in (1, 2) or qpos.shape[-1] != nq:
+            raise ValueError(f"qpos must have shape ({nq},) or (n, {nq}), got {qpos.shape}")
+        if not np.all(np.isfinite(qpos)):
+            raise ValueError("qpos must be finite")
+        if qpos.ndim == 2:
+            return np.stack([self.flags(q) for q in qpos]) if len(qpos) else np.zeros((0, 2), bool)
+        m, d = self.model, self._data
+        d.qpos[:] = qpos
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
+        touching = np.zeros(2, dtype=bool)
+        for contact in d.contact[: d.ncon]:
+            if contact.exclude != 0:
+                continue
+            for geom, other in ((contact.geom1, contact.geom2), (contact.geom2, contact.geom1)):
+                leg = self._foot_of_body.get(int(m.geom_bodyid[geom]))
+                if leg is not None and int(other) in self._ground:
+                    touching[leg] = True
+        return touching
+
+
+@dataclasses.dataclass(frozen=True)
+class PhaseAgreement:
+    """How a controller's phase log agrees with the feet's contacts."""
+
+    agreement: float
+    """Fraction of control steps whose phase is the physical one (flight when
+    no foot touches, stance otherwise)."""
+    touchdowns: int
+    """Flight-to-stance changes of the controller."""
+    false_touchdowns: int
+    """Touchdowns with no foot touching the ground (in mid-air)."""
+    delays_s: np.ndarray
+    """Delay (s) of each true touchdown after the first contact of its landing."""
+    stance_airborne: float
+    """Fraction of the controller's stance steps with no foot touching."""
+
+    @property
+    def median_delay_s(self) -> float:
+        """Median of :attr:`delays_s` (s); NaN without a true touchdown."""
+        return float(np.median(self.delays_s)) if self.delays_s.size else math.nan
+
+
+def phase_agreement(
+    flight: np.ndarray, touching: np.ndarray, dt: float, min_flight_s: float = 0.02
+) -> PhaseAgreement:
+    """Agreement, false touchdowns and touchdown delays of one episode's logs.
+
+    ``flight``: (T,) bool, the controller's phase after each control step;
+    ``touching``: (T,) or (T, 2) bool, the feet's contact flags of the same
+    states (:meth:`FootContacts.flags`); ``dt``: the control period (s);
+    ``min_flight_s``: the shortest spell without contact that counts as a
+    flight when timing a landing (s; 20 ms: longer than the contact's
+    flickers, shorter than any hop's flight).
+    """
+    flight = np.asarray(flight)
+    touching = np.asarray(touching)
+    if flight.ndim != 1 or flight.dtype != bool:
+        raise ValueError(f"flight must be a (T,) bool array, got {flight.dtype} {flight.shape}")
+    if touching.dtype != bool or touching.shape not in ((len(flight),), (len(flight), 2)):
+        raise ValueError(
+            f"touching must be a bool array of shape ({len(flight)},) or ({len(flight)}, 2), "
+            f"got {touching.dtype} {touching.shape}"
+        )
+    for name, value in (("dt", dt), ("min_flight_s", min_flight_s)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value) or value <= 0:  # fmt: skip
+            raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
+    if len(flight) == 0:
+        raise ValueError("the logs are empty")
+    contact = touching.any(axis=1) if touching.ndim == 2 else touching
+    touchdowns = np.flatnonzero(flight[:-1] & ~flight[1:]) + 1
+    false = touchdowns[~contact[touchdowns]]
+    landings = _landings(contact, max(1, round(min_flight_s / dt)))
+    delays = []
+    for k in touchdowns[contact[touchdowns]]:
+        earlier = landings[landings <= k]
+        if earlier.size:
+            delays.append((k - earlier[-1]) * dt)
+    stance = ~flight
+    return PhaseAgreement(
+        agreement=float(np.mean(flight == ~contact)),
+        touchdowns=int(touchdowns.size),
+        false_touchdowns=int(false.size),
+        delays_s=np.asarray(delays, dtype=float),
+        stance_airborne=float(np.mean(~contact[stance])) if stance.any() else 0.0,
+    )
+
+
+def _landings(contact: np.ndarray, min_flight: int) -> np.ndarray:
+    """Steps of first contact after a spell of at least ``min_flight`` steps
+    without contact."""
+    padded = np.r_[False, ~contact, False].astype(np.int8)
+    starts = np.flatnonzero(np.diff(padded) == 1)
+    ends = np.flatnonzero(np.diff(padded) == -1)  # first contact after the spell
+    long = (ends - starts >= min_flight) & (ends < len(contact))
+    return ends[long]
+
+
+def warm_start_table(commands: list[float], seconds: float, controller: dict) -> str:
+    """A Markdown table of :func:`phase_agreement` for the shipped warm start
+    at each heading velocity (m/s), one batched rollout of ``seconds``."""
+    from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
+    from melp.rollout import BatchRollout
+
+    policy = SparseLinearPolicy.load(DIGIT_WARM_START)
+    n = len(commands)
+    rollout = BatchRollout(nsim=n, max_seconds=seconds, controller=controller)
+    result = rollout.run(np.stack([policy.weights] * n), policy.observation_mean,
+                         policy.observation_std, commands=[(v, 0.0, 0.0) for v in commands],
+                         log=True)  # fmt: skip
+    dt = rollout.world.control_dt
+    rows = ["| command (m/s) | agreement | false touchdowns | touchdowns | median delay (ms) "
+            "| stance airborne | survived (s) |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for b, command in enumerate(commands):
+        length = int(result.lengths[b])
+        r = phase_agreement(result.logs["flight"][:length, b],
+                            result.logs["foot_contact"][:length, b], dt)  # fmt: skip
+        rows.append(f"| {command:.2f} | {r.agreement:.3f} | {r.false_touchdowns} | {r.touchdowns} "
+                    f"| {1e3 * r.median_delay_s:.1f} | {r.stance_airborne:.3f} "
+                    f"| {length * dt:.2f} |")  # fmt: skip
+    return "\n".join(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m melp.digit.contacts", description=(
+        "Phase agreement, false touchdowns and touchdown delay of the warm start."))  # fmt: skip
+    parser.add_argument("--commands", default="0,0.1,0.2,0.3",
+                        help="heading velocities, m/s (default: %(default)s)")  # fmt: skip
+    parser.add_argument("--seconds", type=float, default=15.0,
+                        help="episode length, s (default: %(default)s)")  # fmt: skip
+    parser.add_argument("--paper", action="store_true",
+                        help="the paper's phase detection (PAPER_PHASE_DETECTION)")  # fmt: skip
+    args = parser.parse_args(argv)
+    try:
+        commands = [float(v) for v in args.commands.split(",")]
+    except ValueError:
+        commands = []
+    if not commands or not all(math.isfinite(v) for v in commands):
+        print(f"error: --commands must be numbers separated by commas, got {args.commands!r}",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    if not (math.isfinite(args.seconds) and args.seconds > 0):
+        print(f"error: --seconds must be a positive number, got {args.seconds}", file=sys.stderr)
+        return 2
+    from melp.digit.controller import PAPER_PHASE_DETECTION
+
+    print(warm_start_table(commands, args.seconds, PAPER_PHASE_DETECTION if args.paper else {}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

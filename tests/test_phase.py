@@ -1,0 +1,245 @@
+"""Tests of the phase machine against MuJoCo's own contacts (melp.digit.contacts):
+the warm-start policy hopping at 0–0.3 m/s, with the controller's phase logged
+beside the soles' contact flags, and the measuring functions themselves.
+
+Figures of the shipped warm start over 15 s (``python -m melp.digit.contacts``
+prints them): no false touchdown at any command, agreement 0.90–0.95, median
+delay 2–4 ms; the paper's spring-only detection touches down in mid-air at
+0.2 m/s. The bounds below sit a little outside the measured figures.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import mujoco
+import numpy as np
+import pytest
+
+from melp.digit import FOOT_BODIES, load_model, standing_state
+from melp.digit.contacts import FootContacts, phase_agreement
+from melp.digit.controller import DEFAULT_CONFIG, PAPER_PHASE_DETECTION
+from melp.hopping import HopOptions, HopWorld
+from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
+from melp.rollout import BatchRollout
+
+DT = DEFAULT_CONFIG["control_dt"]  # s
+SECONDS = 15.0
+
+
+def warm_start_episodes(commands, seconds=SECONDS, controller=None):
+    """The warm start at each heading velocity: per command, the phase log,
+    the contact log (both cut at the episode's end) and the episode length (s)."""
+    policy = SparseLinearPolicy.load(DIGIT_WARM_START)
+    n = len(commands)
+    rollout = BatchRollout(nsim=n, max_seconds=seconds, controller=controller or {})
+    result = rollout.run(
+        np.stack([policy.weights] * n),
+        policy.observation_mean,
+        policy.observation_std,
+        commands=[(v, 0.0, 0.0) for v in commands],
+        log=True,
+    )
+    logs = result.logs
+    return [
+        (logs["flight"][:length, b], logs["foot_contact"][:length, b], length * DT)
+        for b, length in enumerate(result.lengths)
+    ]
+
+
+@pytest.fixture(scope="module")
+def at_0_2():
+    return warm_start_episodes([0.2])[0]
+
+
+def test_no_touchdown_in_mid_air_at_0_2_mps(at_0_2) -> None:
+    flight, touching, seconds = at_0_2
+    result = phase_agreement(flight, touching, DT)
+    assert result.touchdowns >= 5, (result, seconds)
+    assert result.false_touchdowns == 0, result
+    assert result.agreement >= 0.90, result
+    assert result.median_delay_s <= 0.005, result
+
+
+def test_the_papers_spring_only_detection_touches_down_in_mid_air_at_0_2_mps() -> None:
+    flight, touching, _ = warm_start_episodes([0.2], controller=PAPER_PHASE_DETECTION)[0]
+    result = phase_agreement(flight, touching, DT)
+    assert result.false_touchdowns >= 3, result
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", [0.0, 0.1, 0.3])
+def test_no_touchdown_in_mid_air_and_a_prompt_one_at_every_command(command) -> None:
+    flight, touching, seconds = warm_start_episodes([command])[0]
+    result = phase_agreement(flight, touching, DT)
+    assert result.false_touchdowns == 0, result
+    assert result.median_delay_s <= 0.005, result
+    if command <= 0.1:  # the warm start hops on at 0 and 0.1 m/s (and falls at 0.3)
+        assert seconds == pytest.approx(SECONDS), seconds
+        assert result.agreement >= 0.89, result
+
+
+@pytest.mark.slow
+def test_a_skip_late_in_a_stance_does_not_start_a_new_hop() -> None:
+    # At 0 m/s each stance has a skip: the feet leave the ground for ~25 ms
+    # while the base is still below its touchdown height, and land again.
+    # Every touchdown must come after a real flight (>= 0.1 s without contact).
+    flight, touching, _ = warm_start_episodes([0.0])[0]
+    contact = touching.any(axis=1)
+    touchdowns = np.flatnonzero(flight[:-1] & ~flight[1:]) + 1
+    airborne = np.r_[False, ~contact, False].astype(np.int8)
+    starts, ends = np.flatnonzero(np.diff(airborne) == 1), np.flatnonzero(np.diff(airborne) == -1)
+    skips = np.sum((ends - starts) * DT < 0.05)
+    assert skips >= 10, "the warm start no longer skips: this test proves nothing"
+    for k in touchdowns:
+        before = ends <= k
+        spell = (ends[before][-1] - starts[before][-1]) * DT
+        assert spell >= 0.1, f"touchdown at {k * DT:.3f} s after {spell * 1e3:.0f} ms in the air"
+
+
+# --- the controller's view of the feet --------------------------------------------
+
+
+def test_a_compressed_spring_with_the_soles_high_above_the_ground_is_no_landing() -> None:
+    world = HopWorld(HopOptions())
+    model = world.model
+    shins = [model.jnt_qposadr[model.joint(f"{side}-shin").id] for side in ("left", "right")]
+    outcomes = {}
+    for name, config in (("default", {}), ("paper", PAPER_PHASE_DETECTION)):
+        controller = HopWorld(HopOptions(controller=config)).controller(nsim=1)
+        qpos, qvel = world.initial_qpos.copy(), world.initial_qvel.copy()
+        qpos[shins] = 0.0
+        world.reset_controller(controller, [0], qpos[None], qvel[None],
+                               [world.schedule((0.0, 0.0, 0.0))], [0])  # fmt: skip
+        qvel[2] = 0.5  # rising: liftoff once the stance is old enough
+        for k in range(1, 100):
+            qpos[2] = world.initial_qpos[2] + 0.5 * k * DT  # ends 5 cm up
+            controller.observe(qpos[None], qvel[None])
+        qvel[2] = -0.5
+        qpos[shins[0]] = -0.02  # the left spring compressed by 20 mrad, 5 cm up
+        report = controller.observe(qpos[None], qvel[None])
+        outcomes[name] = bool(report["flight"][0]), int(report["touchdowns"][0])
+    assert outcomes == {"default": (True, 0), "paper": (False, 1)}, outcomes
+
+
+def test_sole_corners_are_the_bottom_corners_of_the_foot_box() -> None:
+    from melp.digit.model import sole_corners
+
+    model = load_model()
+    data = mujoco.MjData(model)
+    data.qpos[:], _ = standing_state(model)
+    mujoco.mj_kinematics(model, data)
+    for side in ("left", "right"):
+        body = model.body(FOOT_BODIES[side]).id
+        corners = data.xpos[body] + sole_corners(side) @ data.xmat[body].reshape(3, 3).T
+        geom = int(np.flatnonzero(model.geom_bodyid == body)[0])
+        signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+        rotation = data.geom_xmat[geom].reshape(3, 3)
+        box = data.geom_xpos[geom] + (signs * model.geom_size[geom]) @ rotation.T
+        distances = np.linalg.norm(corners[:, None] - box[None], axis=2).min(axis=1)
+        np.testing.assert_allclose(distances, 0.0, atol=1e-12, err_msg=side)
+        assert corners[:, 2].min() == pytest.approx(0.0, abs=2e-3), side  # standing on z = 0
+    with pytest.raises(ValueError, match="side must be one of"):
+        sole_corners("middle")
+
+
+# --- the measuring instrument -------------------------------------------------------
+
+
+def test_foot_contacts_see_soles_on_the_ground_and_none_in_the_air() -> None:
+    model = load_model()
+    feet = FootContacts(model)
+    data = mujoco.MjData(model)
+    qpos, _ = standing_state(model)
+    qpos[2] -= 0.002  # the soles pressed 2 mm into the floor (standing, they graze it)
+    data.qpos[:] = qpos
+    np.testing.assert_array_equal(feet.flags(qpos), [True, True])
+    raised = qpos.copy()
+    raised[2] += 0.05
+    np.testing.assert_array_equal(feet.flags(raised), [False, False])
+    both = feet.flags(np.stack([qpos, raised]))
+    np.testing.assert_array_equal(both, [[True, True], [False, False]])
+    assert data.ncon == 0 and np.array_equal(data.qpos, qpos), "the caller's data was written"
+    with pytest.raises(ValueError, match="qpos must have shape"):
+        feet.flags(qpos[:-1])
+    with pytest.raises(ValueError, match="qpos must be finite"):
+        feet.flags(np.full(model.nq, np.nan))
+
+
+def test_foot_contacts_are_mujocos_contacts_of_the_state_in_env_and_batch() -> None:
+    # mj_forward on a copy of the state lists MuJoCo's contacts; the single
+    # environment and a batch of one log the same flags for the same seed.
+    env = gymnasium.make("melp/DigitHop-v0", max_seconds=1.0)
+    model, data = env.unwrapped.model, env.unwrapped.data
+    feet, scratch = FootContacts(model), mujoco.MjData(model)
+    foot_bodies = [model.body(FOOT_BODIES[side]).id for side in ("left", "right")]
+    policy = SparseLinearPolicy.load(DIGIT_WARM_START)
+    observation, _ = env.reset(seed=0)
+    logged = []
+    while True:
+        observation, _, terminated, truncated, _ = env.step(policy.act(observation))
+        flags = feet.flags(data.qpos)
+        scratch.qpos[:], scratch.qvel[:] = data.qpos, data.qvel
+        mujoco.mj_forward(model, scratch)
+        bodies = {(model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2])
+                  for c in scratch.contact[: scratch.ncon]}  # fmt: skip
+        expected = [(0, b) in bodies or (b, 0) in bodies for b in foot_bodies]
+        np.testing.assert_array_equal(flags, expected, err_msg=f"step {len(logged)}")
+        logged.append(flags)
+        if terminated or truncated:
+            break
+    env.close()
+    logged = np.array(logged)
+    assert logged.all(axis=1).any() and not logged.any(axis=1).all(), "no flight in 1 s"
+    _, batch_flags, _ = warm_start_episodes([0.0], seconds=1.0)[0]
+    np.testing.assert_array_equal(batch_flags, logged)
+
+
+def _synthetic(pattern: str) -> np.ndarray:
+    return np.array([c == "1" for c in pattern])
+
+
+def test_a_controller_in_step_with_the_contacts_agrees_fully() -> None:
+    touching = _synthetic("1" * 30 + "0" * 40 + "1" * 30 + "0" * 40 + "1" * 10)
+    result = phase_agreement(~touching, touching, DT)
+    assert result.agreement == 1.0 and result.false_touchdowns == 0
+    assert result.touchdowns == 2 and np.array_equal(result.delays_s, [0.0, 0.0])
+    assert result.stance_airborne == 0.0
+
+
+def test_late_and_mid_air_touchdowns_are_measured_as_such() -> None:
+    # Contact: stance, flight, landing at 70, flight, landing at 140.
+    touching = _synthetic("1" * 30 + "0" * 40 + "1" * 30 + "0" * 40 + "1" * 30)
+    # The controller: touchdown at 73 (3 steps late), at 120 (in mid-air),
+    # liftoff at 140, touchdown at 150 (10 steps late).
+    flight = _synthetic("0" * 30 + "1" * 43 + "0" * 27 + "1" * 20 + "0" * 20 + "1" * 10 + "0" * 20)
+    result = phase_agreement(flight, touching, DT)
+    assert result.touchdowns == 3
+    assert result.false_touchdowns == 1, "the touchdown 20 steps into the second flight"
+    np.testing.assert_allclose(result.delays_s, [3 * DT, 10 * DT])
+    assert result.median_delay_s == pytest.approx(6.5 * DT)
+    assert result.agreement == pytest.approx(np.mean(flight == ~touching))
+    assert result.agreement == pytest.approx(1 - (3 + 20 + 10) / 170)
+    assert result.stance_airborne == pytest.approx(20 / np.sum(~flight))
+
+
+def test_a_flicker_of_the_contact_does_not_restart_the_delay_clock() -> None:
+    touching = _synthetic("1" * 30 + "0" * 40 + "11011" + "1" * 25)
+    flight = _synthetic("0" * 30 + "1" * 45 + "0" * 25)
+    result = phase_agreement(flight, touching, DT)
+    np.testing.assert_allclose(result.delays_s, [5 * DT])
+
+
+@pytest.mark.parametrize(
+    ("flight", "touching", "dt", "match"),
+    [
+        (np.zeros(5), np.zeros(5, bool), DT, "flight must be a"),
+        (np.zeros(5, bool), np.zeros(4, bool), DT, "touching must be a bool array"),
+        (np.zeros(5, bool), np.zeros((5, 3), bool), DT, "touching must be a bool array"),
+        (np.zeros(5, bool), np.zeros(5, bool), 0.0, "dt must be a positive number"),
+        (np.zeros(5, bool), np.zeros(5, bool), float("nan"), "dt must be a positive number"),
+        (np.zeros(0, bool), np.zeros(0, bool), DT, "the logs are empty"),
+    ],
+)
+def test_bad_logs_are_value_errors(flight, touching, dt, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        phase_agreement(flight, touching, dt)
