@@ -2,10 +2,15 @@
 the warm-start policy hopping at 0–0.3 m/s, with the controller's phase logged
 beside the soles' contact flags, and the measuring functions themselves.
 
-Figures of the shipped warm start over 15 s (``python -m melp.digit.contacts``
-prints them): no false touchdown at any command, agreement 0.90–0.95, median
-delay 2–4 ms; the paper's spring-only detection touches down in mid-air at
-0.2 m/s. The bounds below sit a little outside the measured figures.
+Figures of the shipped warm start over 15 s at 0, 0.1, 0.2, 0.3 m/s
+(``python -m melp.digit.contacts``; ``--paper`` for the paper's detection):
+false touchdowns 0, 0, 0, 0 (paper: 0, 0, 7, 0); agreement 0.906, 0.954, 0.927,
+0.802 (paper: 0.916, 0.942, 0.688, 0.789); median delay 5, 3, 3, 3 ms (paper:
+10, 7, 7, 7 ms); survival 15, 15, 3.3, 1.0 s either way. The agreement stays
+below 0.97 because of the gait, not the detection: the feet skip off the
+ground late in each stance (14 % of the stance steps at 0 m/s are airborne),
+while the base is still below its touchdown height. The bounds below sit a
+little outside the measured figures.
 """
 
 from __future__ import annotations
@@ -243,3 +248,14 @@ def test_a_flicker_of_the_contact_does_not_restart_the_delay_clock() -> None:
 def test_bad_logs_are_value_errors(flight, touching, dt, match) -> None:
     with pytest.raises(ValueError, match=match):
         phase_agreement(flight, touching, dt)
+
+
+@pytest.mark.parametrize(
+    "argv", [["--commands", "0,fast"], ["--commands", "nan"], ["--seconds", "-1"]]
+)
+def test_the_command_line_answers_bad_input_with_one_line_and_exit_code_2(argv, capsys) -> None:
+    from melp.digit.contacts import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: "), err

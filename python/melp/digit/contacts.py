@@ -178,14 +178,16 @@ def warm_start_table(commands: list[float], seconds: float, controller: dict) ->
                          log=True)  # fmt: skip
     dt = rollout.world.control_dt
     rows = ["| command (m/s) | agreement | false touchdowns | touchdowns | median delay (ms) "
-            "| stance airborne | survived (s) |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+            "| stance airborne | survived (s) | mean x velocity (m/s) |",
+            "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for b, command in enumerate(commands):
         length = int(result.lengths[b])
         r = phase_agreement(result.logs["flight"][:length, b],
                             result.logs["foot_contact"][:length, b], dt)  # fmt: skip
+        x = result.logs["base_position"][:length, b, 0]
         rows.append(f"| {command:.2f} | {r.agreement:.3f} | {r.false_touchdowns} | {r.touchdowns} "
                     f"| {1e3 * r.median_delay_s:.1f} | {r.stance_airborne:.3f} "
-                    f"| {length * dt:.2f} |")  # fmt: skip
+                    f"| {length * dt:.2f} | {(x[-1] - x[0]) / (length * dt):+.3f} |")  # fmt: skip
     return "\n".join(rows)
 
 
