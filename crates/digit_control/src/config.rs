@@ -48,20 +48,21 @@ pub struct ControllerConfig {
     /// Which test marks a touchdown ([`TouchdownRule`]; the paper's:
     /// `shin_spring`).
     pub touchdown_rule: TouchdownRule,
-    /// Shin-spring compression (rad) that marks a touchdown. 2 mrad: the
-    /// least of 2, 3, 4, 5, 10 mrad with no false touchdown in the warm
-    /// start's 15 s episodes at 0–0.3 m/s under `shin_spring_near_ground`;
-    /// it fires 2–4 ms (median) after the first contact, 10 mrad (the value
-    /// before, and the one for `shin_spring`, which has nothing else to
-    /// tell a swing from a landing) 6–9 ms.
+    /// Shin-spring compression (rad) that marks a touchdown. 2 mrad under
+    /// `shin_spring_near_ground`: of 1, 2 and 3 mrad the one with no false
+    /// touchdown in the warm start's 15 s episodes at 0, 0.1, 0.2, 0.3 m/s
+    /// (1 mrad: one at 0 and at 0.1 m/s; 3 mrad: one at 0.1 m/s, measured
+    /// by `melp.digit.contacts`); it fires 3–5 ms (median) after the first
+    /// contact. 10 mrad (the value before, kept for `shin_spring`, which
+    /// has nothing else to tell a swing from a landing): 7–10 ms.
     pub touchdown_deflection: f64,
     /// Under `shin_spring_near_ground`, the highest (m) a sole's lowest
     /// corner may be above the ground height found at the last touchdown
-    /// for its spring to mark a touchdown. 1.5 cm: 1 and 2 cm gave the
-    /// same phases in the warm start's episodes, 3 cm let a swinging foot
-    /// touch down at 0.1 and 0.3 m/s; springs swinging in flight compress
-    /// by up to 80 mrad, as much as in a landing. It is also the largest
-    /// step up (or slope rise per hop) a landing is recognised on.
+    /// for its spring to mark a touchdown. 1.5 cm: 1, 1.5 and 2 cm gave
+    /// the same phases in the warm start's episodes, 3 cm let a swinging
+    /// foot touch down at 0.1 and 0.3 m/s (springs swinging in flight
+    /// compress by up to 80 mrad, as much as in a landing). It is also the
+    /// largest step up (or slope rise per hop) a landing is recognised on.
     pub touchdown_clearance: f64,
     /// Shin-spring compression (rad) below which both legs count as
     /// unloaded, which a liftoff needs (10 mrad, the touchdown threshold

@@ -6,8 +6,8 @@
 //! `touchdown_clearance` above the ground height found at the last
 //! touchdown. The spring alone cannot tell a landing from a swing: a leg
 //! swinging in flight flexes it as much as a landing does, and the
-//! warm start at 0.2 m/s touched down in mid-air 6 times in 11 on the
-//! spring alone. Liftoff when the hop's point ([`crate::reference::SlipOrigin`])
+//! warm start at 0.2 m/s touched down in mid-air 7 times in 11 on the
+//! spring alone (`python -m melp.digit.contacts --paper`). Liftoff when the hop's point ([`crate::reference::SlipOrigin`])
 //! is back at its touchdown height, rising, and both shin springs are
 //! unloaded (below `liftoff_deflection`): the paper's test, which also
 //! keeps a short skip of the feet late in a stance inside that stance
