@@ -71,10 +71,19 @@ def test_the_papers_spring_only_detection_touches_down_in_mid_air_at_0_2_mps() -
     assert result.false_touchdowns >= 3, result
 
 
+SLOW_COMMANDS = (0.0, 0.1, 0.3)
+
+
+@pytest.fixture(scope="module")
+def slow_episodes():
+    """The warm start at SLOW_COMMANDS, one batched rollout, by command."""
+    return dict(zip(SLOW_COMMANDS, warm_start_episodes(SLOW_COMMANDS), strict=True))
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("command", [0.0, 0.1, 0.3])
-def test_no_touchdown_in_mid_air_and_a_prompt_one_at_every_command(command) -> None:
-    flight, touching, seconds = warm_start_episodes([command])[0]
+@pytest.mark.parametrize("command", SLOW_COMMANDS)
+def test_no_touchdown_in_mid_air_and_a_prompt_one_at_every_command(slow_episodes, command) -> None:
+    flight, touching, seconds = slow_episodes[command]
     result = phase_agreement(flight, touching, DT)
     assert result.false_touchdowns == 0, result
     assert result.median_delay_s <= 0.005, result
@@ -84,11 +93,11 @@ def test_no_touchdown_in_mid_air_and_a_prompt_one_at_every_command(command) -> N
 
 
 @pytest.mark.slow
-def test_a_skip_late_in_a_stance_does_not_start_a_new_hop() -> None:
+def test_a_skip_late_in_a_stance_does_not_start_a_new_hop(slow_episodes) -> None:
     # At 0 m/s each stance has a skip: the feet leave the ground for ~25 ms
     # while the base is still below its touchdown height, and land again.
     # Every touchdown must come after a real flight (>= 0.1 s without contact).
-    flight, touching, _ = warm_start_episodes([0.0])[0]
+    flight, touching, _ = slow_episodes[0.0]
     contact = touching.any(axis=1)
     touchdowns = np.flatnonzero(flight[:-1] & ~flight[1:]) + 1
     airborne = np.r_[False, ~contact, False].astype(np.int8)
