@@ -26,7 +26,9 @@ Rules that matter:
 * ``log=True`` returns per-step arrays (T, B, ...) of observations, actions
   are not logged (they are ``W s``), rewards, flight flags and base positions,
   and of ``time`` (s), ``qpos``, ``qvel``, ``command`` (the held command) and
-  ``phase`` (1 flight, 0 stance: the controller's phase).
+  ``phase`` (1 flight, 0 stance: the controller's phase), and ``foot_contact``
+  (T, B, 2): whether each sole touches the ground, from MuJoCo's collision
+  detection at the logged state (:mod:`melp.digit.contacts`).
 * ``on_step(report, stepped)``, if given, is called after every control step
   with the controller's report and the (B,) mask of the simulations stepped;
   it may read ``rollout.batch`` bindings (how ``melp.eval`` measures).
@@ -48,6 +50,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from gymnasium.utils import seeding
 
+from melp.digit.contacts import FootContacts
 from melp.hopping import BatchSimulations, HopLoop, HopOptions, HopWorld
 
 MAX_ROWS = 20_000_000
@@ -158,6 +161,8 @@ class BatchRollout:
         log_keys = ("observation", "reward", "flight", "base_position", "time", "qpos", "qvel",
                     "command", "phase")  # fmt: skip
         logs = {k: [] for k in log_keys} if log else None
+        if logs is not None:  # the soles' contacts, for melp.digit.contacts.phase_agreement
+            feet, logs["foot_contact"] = FootContacts(self.world.model), []
         for _ in range(steps):
             running = ~report["terminated"]  # the controller's flags are sticky
             if not running.any():
@@ -179,6 +184,7 @@ class BatchRollout:
                 logs["qvel"].append(self.simulations.qvel.copy())
                 logs["command"].append(report["command"].copy())
                 logs["phase"].append(report["flight"].astype(np.int8))
+                logs["foot_contact"].append(feet.flags(qpos))
         return RolloutResult(
             returns=returns,
             lengths=lengths,

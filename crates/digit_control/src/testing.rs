@@ -85,6 +85,13 @@ pub(crate) fn layout() -> RobotLayout {
         ctrl_limit: vec![CTRL_LIMIT; NU],
         mass: 40.0,
         gravity: 9.81,
+        // The synthetic foot's sole: a 10 cm x 4 cm rectangle at its origin.
+        sole_corners: [
+            [0.05, 0.02, 0.0],
+            [0.05, -0.02, 0.0],
+            [-0.05, 0.02, 0.0],
+            [-0.05, -0.02, 0.0],
+        ],
     }
 }
 

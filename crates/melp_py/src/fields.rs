@@ -8,7 +8,8 @@
 //! bounds) once, by the core's `validate`, after conversion.
 
 use digit_control::{
-    Command, CommandSchedule, ControllerConfig, EpisodeOptions, LegLayout, RobotLayout,
+    Command, CommandSchedule, ControllerConfig, EpisodeOptions, LegLayout, RobotLayout, SlipOrigin,
+    TouchdownRule,
 };
 use pyo3::conversion::FromPyObjectOwned;
 use pyo3::exceptions::PyValueError;
@@ -112,6 +113,36 @@ impl<T: Field, const N: usize> Field for [T; N] {
     }
 }
 
+/// Implements [`Field`] for an enum given by name, and `name_of` back.
+macro_rules! by_name {
+    ($ty:ident { $($name:literal => $variant:ident),* $(,)? }) => {
+        impl Field for $ty {
+            fn extract_field(value: &Bound<'_, PyAny>, path: &str) -> PyResult<Self> {
+                let names = [$($name),*];
+                let expected = format!("one of {names:?}");
+                let text: String = value.extract().map_err(|_| invalid(path, &expected, value))?;
+                match text.as_str() {
+                    $($name => Ok($ty::$variant),)*
+                    _ => Err(invalid(path, &expected, value)),
+                }
+            }
+        }
+        impl NameOf for $ty {
+            fn name_of(&self) -> &'static str {
+                match self { $($ty::$variant => $name,)* }
+            }
+        }
+    };
+}
+
+/// The name an enum option is given by (see `by_name!`).
+trait NameOf {
+    fn name_of(&self) -> &'static str;
+}
+
+by_name!(TouchdownRule { "shin_spring" => ShinSpring, "shin_spring_near_ground" => ShinSpringNearGround });
+by_name!(SlipOrigin { "base" => Base, "centre_of_mass" => CentreOfMass });
+
 /// `value` as a dict whose keys are all in `known`.
 fn dict<'a, 'py>(
     value: &'a Bound<'py, PyAny>,
@@ -173,8 +204,9 @@ macro_rules! from_dict {
 from_dict!(defaults ControllerConfig {
     control_dt, torque_scale_p, torque_scale_v, foot_scale, foot_offset, ankle_offset,
     leg_kp, leg_kd, hip_yaw_gains, toe_gains, arm_gains, stiffness_scale, stiffness_bounds,
-    initial_stiffness, jump_height, touchdown_deflection, min_phase_time, reference_dt,
-    reward_weights, flight_reward, max_tilt, min_height,
+    initial_stiffness, jump_height, touchdown_rule, touchdown_deflection, touchdown_clearance,
+    liftoff_deflection, min_phase_time, slip_origin, com_offset, reference_dt, reward_weights,
+    flight_reward, max_tilt, min_height,
 });
 from_dict!(defaults Command { heading_velocity, lateral_velocity, heading_yaw });
 from_dict!(defaults CommandSchedule {
@@ -184,17 +216,18 @@ from_dict!(defaults EpisodeOptions { obs_noise, randomize_scales, torque_limit_s
 from_dict!(required LegLayout { qpos, dof, motors });
 from_dict!(required RobotLayout {
     nq, nv, nu, legs, arm_qpos, arm_dof, arm_motors, arm_targets, gear, ctrl_limit, mass,
-    gravity,
+    gravity, sole_corners,
 });
 
 /// The controller's constants as a dict (lists for the arrays).
 pub fn config_dict<'py>(py: Python<'py>, c: &ControllerConfig) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     macro_rules! put {
-        ($($field:ident),* $(,)?) => {
+        ($($field:ident),* ; $($named:ident),* $(,)?) => {
             // Destructuring (no `..`) makes the compiler check completeness.
-            let ControllerConfig { $($field),* } = c;
+            let ControllerConfig { $($field,)* $($named),* } = c;
             $(d.set_item(stringify!($field), $field)?;)*
+            $(d.set_item(stringify!($named), $named.name_of())?;)*
         };
     }
     put!(
@@ -214,12 +247,17 @@ pub fn config_dict<'py>(py: Python<'py>, c: &ControllerConfig) -> PyResult<Bound
         initial_stiffness,
         jump_height,
         touchdown_deflection,
+        touchdown_clearance,
+        liftoff_deflection,
         min_phase_time,
+        com_offset,
         reference_dt,
         reward_weights,
         flight_reward,
         max_tilt,
-        min_height,
+        min_height;
+        touchdown_rule,
+        slip_origin,
     );
     Ok(d)
 }
