@@ -20,14 +20,32 @@
 //! `(seed, iteration, k, i)`, so results depend neither on the thread count
 //! nor on evaluation order, and the full state is `(W, normalizer,
 //! iteration, seed)`.
+//!
+//! # Bounds and failures
+//! `N <= MAX_DIRECTIONS`, the `2N` matrices of one [`Ars::ask`] hold at most
+//! [`MAX_ASK_VALUES`] numbers, and [`RunningStats`] at most
+//! [`MAX_DIMENSION`] components. Every mutation validates first: a `tell`
+//! or `push` that fails (bad shapes, non-finite values, or finite ones whose
+//! statistics or update overflow `f64`) changes nothing, so the state is
+//! always finite and [`Ars::save`] always writes a file that loads.
 
-use crate::error::{finite, length, positive, MelpError, Result};
+use crate::error::{at_most, finite, length, positive, MelpError, Result};
 use crate::io;
 use crate::policy::{PolicyFile, SparseLinearPolicy};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 const FORMAT: &str = "melp-ars";
+
+/// Directions one iteration may sample (`N`).
+pub const MAX_DIRECTIONS: usize = 100_000;
+
+/// Numbers the `2N` perturbed matrices of one [`Ars::ask`] may hold
+/// (`2 N n_actions n_observations`): 128 MiB of `f64`.
+pub const MAX_ASK_VALUES: usize = 1 << 24;
+
+/// Components a [`RunningStats`] may have.
+pub const MAX_DIMENSION: usize = 1 << 20;
 
 /// Which ARS variant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -57,7 +75,7 @@ pub struct ArsConfig {
 }
 
 impl ArsConfig {
-    fn validate(&self, n_observations: usize) -> Result<()> {
+    fn validate(&self, n_observations: usize, n_weights: usize) -> Result<()> {
         if self.n_directions == 0 {
             return Err(MelpError::InvalidValue {
                 name: "n_directions",
@@ -65,6 +83,14 @@ impl ArsConfig {
                 value: 0.0,
             });
         }
+        let n = self.n_directions as f64;
+        at_most("n_directions", "n_directions", n, MAX_DIRECTIONS)?;
+        at_most(
+            "n_directions",
+            "values asked (2 n_directions n_actions n_observations)",
+            2.0 * n * n_weights as f64,
+            MAX_ASK_VALUES,
+        )?;
         if self.top_directions == 0 || self.top_directions > self.n_directions {
             return Err(MelpError::InvalidValue {
                 name: "top_directions",
@@ -98,6 +124,8 @@ pub struct RunningStats {
 }
 
 impl RunningStats {
+    /// Empty statistics of `dim` components (see [`Self::checked`] for a
+    /// `dim` that comes from input).
     pub fn new(dim: usize) -> Self {
         Self {
             count: 0,
@@ -106,38 +134,99 @@ impl RunningStats {
         }
     }
 
+    /// [`Self::new`], with `dim <= MAX_DIMENSION` checked first.
+    pub fn checked(dim: usize) -> Result<Self> {
+        at_most("dim", "dim", dim as f64, MAX_DIMENSION)?;
+        Ok(Self::new(dim))
+    }
+
     pub fn dim(&self) -> usize {
         self.mean.len()
     }
 
-    /// Adds one observation.
+    /// Adds one observation. Nothing changes on error, including when the
+    /// running variance of finite values would overflow `f64`.
     pub fn push(&mut self, observation: &[f64]) -> Result<()> {
         length("observation", observation.len(), self.dim())?;
         finite("observation", observation)?;
-        self.count += 1;
-        let n = self.count as f64;
-        for ((mean, m2), x) in self.mean.iter_mut().zip(&mut self.m2).zip(observation) {
+        let count = self.count.checked_add(1).ok_or(MelpError::Invalid {
+            name: "observation",
+            message: "the count of observations is at its maximum".into(),
+        })?;
+        let n = count as f64;
+        let mut mean = self.mean.clone();
+        let mut m2 = self.m2.clone();
+        for ((mean, m2), x) in mean.iter_mut().zip(&mut m2).zip(observation) {
             let delta = x - *mean;
             *mean += delta / n;
             *m2 += delta * (x - *mean);
         }
-        Ok(())
+        self.commit("observation", count, mean, m2)
     }
 
-    /// Adds every observation of another set of statistics.
+    /// Adds every observation of another set of statistics; nothing changes
+    /// on error.
     pub fn merge(&mut self, other: &RunningStats) -> Result<()> {
         length("observation statistics", other.dim(), self.dim())?;
+        other.validate("observation statistics")?;
         if other.count == 0 {
             return Ok(());
         }
+        let count = self
+            .count
+            .checked_add(other.count)
+            .ok_or(MelpError::Invalid {
+                name: "observation statistics",
+                message: "the merged count overflows u64".into(),
+            })?;
         let (na, nb) = (self.count as f64, other.count as f64);
         let n = na + nb;
+        let mut mean = self.mean.clone();
+        let mut m2 = self.m2.clone();
         for i in 0..self.dim() {
-            let delta = other.mean[i] - self.mean[i];
-            self.mean[i] += delta * nb / n;
-            self.m2[i] += other.m2[i] + delta * delta * na * nb / n;
+            let delta = other.mean[i] - mean[i];
+            mean[i] += delta * nb / n;
+            m2[i] += other.m2[i] + delta * delta * na * nb / n;
         }
-        self.count += other.count;
+        self.commit("observation statistics", count, mean, m2)
+    }
+
+    /// Replaces the state by a candidate that is finite, else an error
+    /// naming the input `name` that made it overflow.
+    fn commit(&mut self, name: &'static str, count: u64, mean: Vec<f64>, m2: Vec<f64>) -> Result<()> {
+        if !mean.iter().chain(&m2).all(|v| v.is_finite()) {
+            return Err(MelpError::Invalid {
+                name,
+                message: "the running mean or variance overflows f64 (values too large)".into(),
+            });
+        }
+        self.count = count;
+        self.mean = mean;
+        self.m2 = m2;
+        Ok(())
+    }
+
+    /// `Ok(())` for statistics as [`Self::push`] and [`Self::merge`] leave
+    /// them: as many `m2` as `mean` components, all finite, `m2 >= 0`, and
+    /// all zero before the first observation.
+    pub fn validate(&self, name: &'static str) -> Result<()> {
+        length(name, self.m2.len(), self.dim())?;
+        at_most(name, "dim", self.dim() as f64, MAX_DIMENSION)?;
+        finite(name, &self.mean)?;
+        finite(name, &self.m2)?;
+        if let Some(&bad) = self.m2.iter().find(|v| **v < 0.0) {
+            return Err(MelpError::InvalidValue {
+                name,
+                requirement: "a sum of squares >= 0",
+                value: bad,
+            });
+        }
+        if self.count == 0 && self.mean.iter().chain(&self.m2).any(|v| *v != 0.0) {
+            return Err(MelpError::Invalid {
+                name,
+                message: "statistics of no observation must be all zero".into(),
+            });
+        }
         Ok(())
     }
 
@@ -224,7 +313,8 @@ impl Ars {
     /// Starts ARS from `policy` (its weights are the initial `W`; its own
     /// normalization is ignored: ARS owns the normalizer).
     pub fn new(policy: SparseLinearPolicy, config: ArsConfig) -> Result<Self> {
-        config.validate(policy.n_observations())?;
+        let n_weights = policy.n_actions() * policy.n_observations();
+        config.validate(policy.n_observations(), n_weights)?;
         if policy.trainable_indices().is_empty() {
             return Err(MelpError::Invalid {
                 name: "policy",
@@ -308,6 +398,10 @@ impl Ars {
     /// (`returns[k]` for `W + ν δ_k`, `returns[N + k]` for `W − ν δ_k`), then
     /// merges `observations` (statistics of the states visited during the
     /// rollouts) into the normalizer, and moves to the next iteration.
+    ///
+    /// Validates everything first and changes nothing on error: returns or
+    /// observations whose statistics, update or report overflow `f64` are
+    /// rejected before they enter the state.
     pub fn tell(
         &mut self,
         returns: &[f64],
@@ -316,9 +410,15 @@ impl Ars {
         let n = self.config.n_directions;
         length("returns", returns.len(), 2 * n)?;
         finite("returns", returns)?;
+        let mut stats = self.stats.clone();
         if let Some(o) = observations {
             length("observations", o.dim(), self.policy.n_observations())?;
+            stats.merge(o).map_err(|e| rename(e, "observations"))?;
         }
+        let iteration = self.iteration.checked_add(1).ok_or(MelpError::Invalid {
+            name: "ARS state",
+            message: "the iteration count is at its maximum".into(),
+        })?;
         let (plus, minus) = returns.split_at(n);
         let mut order: Vec<usize> = (0..n).collect();
         // Best first by max(r+, r−); ties keep the lower index.
@@ -333,6 +433,7 @@ impl Ars {
         let reward_std = population_std(&kept_returns);
         let indices = self.policy.trainable_indices();
         let mut step = vec![0.0; indices.len()];
+        let mut policy = self.policy.clone();
         if reward_std > 0.0 {
             let scale = self.config.step_size / (self.config.top_directions as f64 * reward_std);
             for &k in kept {
@@ -341,10 +442,9 @@ impl Ars {
                     *s += weight * d;
                 }
             }
-            self.policy.add_to_parameters(&step)?;
-        }
-        if let Some(o) = observations {
-            self.stats.merge(o)?;
+            policy
+                .add_to_parameters(&step)
+                .map_err(|e| rename(e, "returns"))?;
         }
         let report = UpdateReport {
             iteration: self.iteration,
@@ -353,7 +453,24 @@ impl Ars {
             reward_std,
             step_norm: step.iter().map(|s| s * s).sum::<f64>().sqrt(),
         };
-        self.iteration += 1;
+        let summary = [
+            report.mean_return,
+            report.reward_std,
+            report.step_norm,
+        ];
+        if !summary.iter().all(|v| v.is_finite()) {
+            return Err(MelpError::Invalid {
+                name: "returns",
+                message: format!(
+                    "their mean, standard deviation or the step overflows f64 \
+                     (mean {}, std {}, step norm {}): returns too large",
+                    report.mean_return, report.reward_std, report.step_norm
+                ),
+            });
+        }
+        self.policy = policy;
+        self.stats = stats;
+        self.iteration = iteration;
         Ok(report)
     }
 
@@ -405,25 +522,38 @@ impl Ars {
             file.stats.dim(),
             ars.policy.n_observations(),
         )?;
-        length(
-            "ARS state stats.m2",
-            file.stats.m2.len(),
-            ars.policy.n_observations(),
-        )?;
+        file.stats.validate("ARS state stats")?;
         ars.stats = file.stats;
         ars.iteration = file.iteration;
         Ok(ars)
     }
 
-    /// Writes the full state atomically to `path`.
+    /// Writes the full state atomically to `path`, after checking that the
+    /// file reads back as this state: a file that cannot be loaded never
+    /// replaces the last good checkpoint.
     pub fn save(&self, path: &Path) -> Result<()> {
-        io::write_atomic(path, &self.to_json())
+        let json = self.to_json();
+        if Self::from_json(&json).as_ref() != Ok(self) {
+            return Err(MelpError::Invalid {
+                name: "ARS state",
+                message: "the state does not survive a round trip through JSON; not saved".into(),
+            });
+        }
+        io::write_atomic(path, &json)
     }
 
     /// Restores a state written by [`Self::save`]; it continues bit for bit.
     pub fn load(path: &Path) -> Result<Self> {
         let text = io::read(path)?;
         Self::from_file(io::parse(path, &text)?)
+    }
+}
+
+/// `error` about the argument `name` (the name a caller knows it by).
+fn rename(error: MelpError, name: &'static str) -> MelpError {
+    MelpError::Invalid {
+        name,
+        message: error.to_string(),
     }
 }
 
@@ -546,6 +676,61 @@ mod tests {
             mean.abs() < 0.03 && (var - 1.0).abs() < 0.05,
             "{mean} {var}"
         );
+    }
+
+    #[test]
+    fn overflowing_observations_and_returns_are_rejected_and_change_nothing() {
+        let mut ars = Ars::new(policy(), config(ArsVersion::V2)).unwrap();
+        run(&mut ars, 2);
+        let before = ars.clone();
+        let mut huge = RunningStats::new(4);
+        huge.push(&[1e308, -1e308, 1e308, 0.0]).unwrap();
+        huge.push(&[-1e308, 1e308, -1e308, 0.0]).unwrap_err();
+        assert_eq!(huge.count, 1, "a failed push must not count");
+        let error = ars.tell(&[0.0; 12], Some(&huge)).unwrap_err();
+        assert!(error.to_string().contains("observations"), "{error}");
+        assert_eq!(ars, before);
+        let mut returns = [0.0; 12];
+        returns[0] = 1e308;
+        returns[6] = -1e308;
+        let error = ars.tell(&returns, None).unwrap_err();
+        assert!(error.to_string().contains("returns"), "{error}");
+        assert_eq!(ars, before);
+        run(&mut ars, 1);
+        let path = std::env::temp_dir().join(format!("melp-ars-test-{}.json", std::process::id()));
+        ars.save(&path).unwrap();
+        assert_eq!(Ars::load(&path).unwrap(), ars);
+        let _ = std::fs::remove_file(&path);
+    }
+
+    #[test]
+    fn sizes_from_input_are_bounded() {
+        let many = ArsConfig {
+            n_directions: MAX_DIRECTIONS + 1,
+            top_directions: 1,
+            ..config(ArsVersion::V1)
+        };
+        let message = Ars::new(policy(), many).unwrap_err().to_string();
+        assert!(message.contains("n_directions") && message.contains("100000"), "{message}");
+        let wide = ArsConfig {
+            n_directions: MAX_ASK_VALUES / 16 + 1,
+            top_directions: 1,
+            ..config(ArsVersion::V1)
+        };
+        let message = Ars::new(policy(), wide).unwrap_err().to_string();
+        assert!(message.contains("n_directions"), "{message}");
+        assert!(RunningStats::checked(MAX_DIMENSION + 1).is_err());
+        assert!(RunningStats::checked(3).is_ok());
+    }
+
+    #[test]
+    fn a_saved_state_with_bad_statistics_does_not_load() {
+        let ars = Ars::new(policy(), config(ArsVersion::V2)).unwrap();
+        let mut document: serde_json::Value = serde_json::from_str(&ars.to_json()).unwrap();
+        document["stats"]["count"] = 2.into();
+        document["stats"]["m2"][1] = (-1.0).into();
+        let message = Ars::from_json(&document.to_string()).unwrap_err().to_string();
+        assert!(message.contains("stats"), "{message}");
     }
 
     #[test]

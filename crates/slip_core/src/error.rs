@@ -1,7 +1,12 @@
 //! The one error type of the core. Every public entry point validates its
 //! inputs and returns a [`MelpError`] naming the offending argument; a panic in
 //! this crate is a bug.
+//!
+//! Also here: [`at_most`], the check every size derived from input goes
+//! through before anything is allocated, and [`Interrupt`], the flag that
+//! stops a long computation early (the Python bindings raise it on Ctrl-C).
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use thiserror::Error;
 
 /// An invalid input to a public function of the core.
@@ -34,9 +39,34 @@ pub enum MelpError {
     /// A file that could not be read, written or parsed.
     #[error("{path}: {message}")]
     Io { path: String, message: String },
+    /// A size derived from an argument above its documented bound.
+    #[error("{name}: {what} = {value} exceeds the bound of {limit}")]
+    TooLarge {
+        name: &'static str,
+        what: &'static str,
+        value: f64,
+        limit: usize,
+    },
+    /// The caller raised the [`Interrupt`] of a long computation.
+    #[error("interrupted")]
+    Interrupted,
 }
 
 pub type Result<T> = std::result::Result<T, MelpError>;
+
+impl MelpError {
+    /// The argument the error is about (`None` for files and interrupts).
+    pub fn name(&self) -> Option<&'static str> {
+        match self {
+            MelpError::InvalidValue { name, .. }
+            | MelpError::NonFinite { name, .. }
+            | MelpError::Shape { name, .. }
+            | MelpError::Invalid { name, .. }
+            | MelpError::TooLarge { name, .. } => Some(name),
+            MelpError::Io { .. } | MelpError::Interrupted => None,
+        }
+    }
+}
 
 /// `Ok(value)` when `value` is finite and strictly positive.
 pub fn positive(name: &'static str, value: f64) -> Result<f64> {
@@ -73,5 +103,66 @@ pub fn length(name: &'static str, values_len: usize, expected: usize) -> Result<
             expected: format!("({expected},)"),
             found: format!("({values_len},)"),
         })
+    }
+}
+
+/// `Ok(())` when the size `value` (what the argument `name` asks for,
+/// described by `what`) is at most `limit`. Sizes are passed as `f64` so
+/// that a product or quotient that does not fit a `usize` is still checked.
+pub fn at_most(name: &'static str, what: &'static str, value: f64, limit: usize) -> Result<()> {
+    if value <= limit as f64 {
+        Ok(())
+    } else {
+        Err(MelpError::TooLarge {
+            name,
+            what,
+            value,
+            limit,
+        })
+    }
+}
+
+/// A flag that asks a long computation to stop: checked between the items of
+/// a batch and between the evaluations of a search, never inside one
+/// bounded step. Raised from any thread.
+#[derive(Debug, Default)]
+pub struct Interrupt(AtomicBool);
+
+impl Interrupt {
+    /// Asks the computation holding this flag to stop.
+    pub fn raise(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+
+    /// `Err(MelpError::Interrupted)` once the flag is raised.
+    pub fn check(&self) -> Result<()> {
+        if self.0.load(Ordering::Relaxed) {
+            Err(MelpError::Interrupted)
+        } else {
+            Ok(())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_above_the_bound_are_errors_naming_the_argument_and_bound() {
+        assert!(at_most("dt", "samples", 10.0, 10).is_ok());
+        let error = at_most("dt", "samples", 5e12, 1_000_000).unwrap_err();
+        let message = error.to_string();
+        assert!(message.contains("dt") && message.contains("1000000"), "{message}");
+        assert!(at_most("dt", "samples", f64::NAN, 10).is_err());
+        assert!(at_most("dt", "samples", f64::INFINITY, 10).is_err());
+    }
+
+    #[test]
+    fn an_interrupt_is_an_error_once_raised() {
+        let interrupt = Interrupt::default();
+        assert!(interrupt.check().is_ok());
+        interrupt.raise();
+        assert_eq!(interrupt.check(), Err(MelpError::Interrupted));
     }
 }

@@ -179,14 +179,24 @@ impl SparseLinearPolicy {
 
     /// Adds `delta` (one value per trainable entry) to the trainable entries;
     /// the others are untouched.
+    /// Nothing changes when a sum overflows to infinity (an error naming
+    /// `delta`).
     pub fn add_to_parameters(&mut self, delta: &[f64]) -> Result<()> {
         let indices = self.trainable_indices();
         length("delta", delta.len(), indices.len())?;
         finite("delta", delta)?;
         let n_obs = self.n_observations();
+        let mut weights = self.weights.clone();
         for (i, d) in indices.iter().zip(delta) {
-            self.weights[(i / n_obs, i % n_obs)] += d;
+            weights[(i / n_obs, i % n_obs)] += d;
         }
+        if let Some(i) = weights.iter().position(|w| !w.is_finite()) {
+            return Err(MelpError::Invalid {
+                name: "delta",
+                message: format!("the weight at flat index {i} overflows to infinity"),
+            });
+        }
+        self.weights = weights;
         Ok(())
     }
 
@@ -215,7 +225,8 @@ impl SparseLinearPolicy {
         Ok(())
     }
 
-    /// `W ((s - mean) / std)` for one observation.
+    /// `W ((s - mean) / std)` for one observation; an action that
+    /// overflows to infinity is an error naming `observation`.
     pub fn act(&self, observation: &[f64]) -> Result<Vec<f64>> {
         length("observation", observation.len(), self.n_observations())?;
         finite("observation", observation)?;
@@ -223,12 +234,14 @@ impl SparseLinearPolicy {
             self.observation_mean.as_slice(),
             self.observation_std.as_slice(),
         );
-        Ok((0..self.n_actions())
+        let actions: Vec<f64> = (0..self.n_actions())
             .map(|r| {
                 let row: Vec<f64> = self.weights.row(r).iter().copied().collect();
                 weighted_sum(&row, observation, mean, std)
             })
-            .collect())
+            .collect();
+        finite_actions("observation", &actions, self.n_actions())?;
+        Ok(actions)
     }
 
     /// The on-disk form.
@@ -289,9 +302,19 @@ impl SparseLinearPolicy {
         serde_json::to_string_pretty(&self.to_file()).expect("a policy file always serializes")
     }
 
-    /// Writes the policy atomically to `path`.
+    /// Writes the policy atomically to `path`, after checking that the file
+    /// reads back as this policy (a file that cannot be loaded never
+    /// replaces a good one).
     pub fn save(&self, path: &Path) -> Result<()> {
-        io::write_atomic(path, &self.to_json())
+        let json = self.to_json();
+        let back = parse_policy_file(&json).and_then(Self::from_file);
+        if back.as_ref() != Ok(self) {
+            return Err(MelpError::Invalid {
+                name: "policy",
+                message: "the state does not survive a round trip through JSON; not saved".into(),
+            });
+        }
+        io::write_atomic(path, &json)
     }
 
     /// Reads a policy written by [`Self::save`].
@@ -310,6 +333,23 @@ pub fn weighted_sum(row: &[f64], observation: &[f64], mean: &[f64], std: &[f64])
         .zip(mean.iter().zip(std))
         .map(|((w, s), (m, d))| w * ((s - m) / d))
         .sum()
+}
+
+/// `Ok(())` when every action (rows of `n_actions`) is finite; else an error
+/// naming the input `name` that made it overflow.
+fn finite_actions(name: &'static str, actions: &[f64], n_actions: usize) -> Result<()> {
+    match actions.iter().position(|a| !a.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(MelpError::Invalid {
+            name,
+            message: format!(
+                "W ((s - mean) / std) overflows to {} at row {}, action {}",
+                actions[i],
+                i / n_actions.max(1),
+                i % n_actions.max(1)
+            ),
+        }),
+    }
 }
 
 /// Parses the JSON text of a policy file (not yet validated: see
@@ -368,6 +408,7 @@ pub fn act_batch(
                 *a = weighted_sum(row, s, mean, std);
             }
         });
+    finite_actions("observations", &actions, n_actions)?;
     Ok(actions)
 }
 
@@ -423,6 +464,23 @@ mod tests {
         let out = act_batch(&weights, &obs, 3, &[0.0; 3], &[1.0; 3]).unwrap();
         assert_eq!(out, vec![8.0, 26.0, 0.0, -3.0]);
         assert!(act_batch(&weights[1..], &obs, 3, &[0.0; 3], &[1.0; 3]).is_err());
+    }
+
+    #[test]
+    fn overflowing_actions_and_updates_are_errors_that_change_nothing() {
+        let mut p = policy();
+        let error = p.act(&[1e308, 1e308, 1e308]).unwrap_err();
+        assert!(error.to_string().contains("observation"), "{error}");
+        let w: Vec<f64> = p.to_file().weights.concat();
+        let error = act_batch(&w, &[1e308, 1e308, 1e308], 3, &[0.0; 3], &[1.0; 3]).unwrap_err();
+        assert!(error.to_string().contains("observations"), "{error}");
+        let before = p.clone();
+        assert!(p.add_to_parameters(&[f64::MAX, f64::MAX, 1.0]).is_ok());
+        let after_first = p.clone();
+        let error = p.add_to_parameters(&[f64::MAX, 0.0, 0.0]).unwrap_err();
+        assert!(error.to_string().contains("delta"), "{error}");
+        assert_eq!(p, after_first);
+        assert_ne!(p, before);
     }
 
     #[test]

@@ -17,15 +17,40 @@
 //!
 //! Liftoff is the instant the leg returns to its rest length while
 //! extending (`r = l0`, `r' > 0`). Flight is ballistic and closed-form.
+//!
+//! # Bounds
+//! Work and memory are bounded whatever the input: a stance takes at most
+//! [`MAX_STANCE_STEPS`] solver steps (then it is reported as
+//! [`Failure::NoLiftoff`]); a hop reference holds at most
+//! [`MAX_REFERENCE_SAMPLES`] rows, a batch of them [`MAX_BATCH_SAMPLES`] in
+//! all (beyond, a [`MelpError::TooLarge`] naming `dt`). The batch functions
+//! and [`fixed_points`] stop early with [`MelpError::Interrupted`] once their
+//! [`Interrupt`] is raised. A result that would leave the range of `f64`
+//! (an apex higher than 1.8e308 m, ...) is an error naming the input, never
+//! an infinity or a NaN passed off as an answer.
 
-use crate::error::{finite, positive, MelpError, Result};
+use crate::error::{at_most, finite, positive, Interrupt, MelpError, Result};
 use crate::ode::{DenseStep, Dop853, Tolerances};
 use nalgebra::Vector4;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// COM state relative to the stance foot: `[x, xdot, z, zdot]` (m, m/s).
 pub type CartesianState = [f64; 4];
+
+/// Accepted solver steps one stance may take, the default and the largest
+/// [`StanceOptions::max_steps`] (a stance that never lifts off, such as a
+/// hopper at rest on its spring, ends as [`Failure::NoLiftoff`] here even
+/// before `t_max`): about 0.2 s of work.
+pub const MAX_STANCE_STEPS: usize = 200_000;
+
+/// Rows one [`HopReference`] may hold (`touchdown_time / dt + 1`, and
+/// `t_max / dt` while the stance lasts): 56 MB.
+pub const MAX_REFERENCE_SAMPLES: usize = 1_000_000;
+
+/// Rows all the references of one [`hop_reference_batch`] may hold: 560 MB.
+pub const MAX_BATCH_SAMPLES: usize = 10_000_000;
 
 /// Physical parameters of the SLIP model (SI units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -42,13 +67,25 @@ pub struct SlipParams {
 
 impl SlipParams {
     /// Validated parameters: each must be finite and > 0.
+    /// The spring rate `k / m` must be a finite, positive `f64` too (no
+    /// overflow or underflow), or the stance dynamics cannot be evaluated.
     pub fn new(mass: f64, leg_length: f64, stiffness: f64, gravity: f64) -> Result<Self> {
-        Ok(Self {
+        let params = Self {
             mass: positive("mass", mass)?,
             leg_length: positive("leg_length", leg_length)?,
             stiffness: positive("stiffness", stiffness)?,
             gravity: positive("gravity", gravity)?,
-        })
+        };
+        let rate = stiffness / mass;
+        if !(rate.is_finite() && rate > 0.0 && params.spring_period() > 0.0) {
+            return Err(MelpError::Invalid {
+                name: "stiffness",
+                message: format!(
+                    "stiffness / mass = {stiffness} / {mass} must be a finite, positive f64"
+                ),
+            });
+        }
+        Ok(params)
     }
 
     /// Re-checks parameters built field by field.
@@ -94,13 +131,33 @@ pub fn energy(params: &SlipParams, state: &CartesianState) -> f64 {
         + 0.5 * params.stiffness * compression * compression
 }
 
-/// [`energy`] of each state, after checking that all are finite.
+/// [`energy`] of each state, after checking that all are finite; an energy
+/// beyond the range of `f64` is an error naming `states`.
 pub fn energies(params: &SlipParams, states: &[CartesianState]) -> Result<Vec<f64>> {
     params.validate()?;
     for (i, state) in states.iter().enumerate() {
         finite("states", state).map_err(|e| in_row(i, e))?;
     }
-    Ok(states.iter().map(|s| energy(params, s)).collect())
+    states
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let e = energy(params, s);
+            if e.is_finite() {
+                Ok(e)
+            } else {
+                Err(in_row(i, out_of_range("states", "the energy")))
+            }
+        })
+        .collect()
+}
+
+/// The error of a result that does not fit an `f64` although the input does.
+fn out_of_range(name: &'static str, what: &str) -> MelpError {
+    MelpError::Invalid {
+        name,
+        message: format!("{what} leaves the range of f64 (magnitude above 1.8e308)"),
+    }
 }
 
 /// Polar stance state `[r, theta, r', theta']` of a Cartesian state.
@@ -136,6 +193,9 @@ pub struct StanceOptions {
     pub t_max: f64,
     /// The leg has collapsed when `r <= collapse_ratio * l0`.
     pub collapse_ratio: f64,
+    /// Stance that takes more accepted solver steps than this is reported
+    /// as [`Failure::NoLiftoff`]; at most [`MAX_STANCE_STEPS`].
+    pub max_steps: usize,
 }
 
 impl Default for StanceOptions {
@@ -147,6 +207,7 @@ impl Default for StanceOptions {
             },
             t_max: 5.0,
             collapse_ratio: 0.05,
+            max_steps: MAX_STANCE_STEPS,
         }
     }
 }
@@ -165,6 +226,12 @@ impl StanceOptions {
         positive("atol", self.tolerances.atol)?;
         positive("t_max", self.t_max)?;
         positive("collapse_ratio", self.collapse_ratio)?;
+        at_most(
+            "max_steps",
+            "max_steps",
+            self.max_steps as f64,
+            MAX_STANCE_STEPS,
+        )?;
         if self.collapse_ratio >= 1.0 {
             return Err(MelpError::InvalidValue {
                 name: "collapse_ratio",
@@ -264,6 +331,9 @@ struct Recording {
     steps: Option<Timed>,
     /// Uniform samples `(t, polar state)` at `t = i * dt`, `i = 0, 1, ...`.
     grid: Option<(f64, Timed)>,
+    /// Set when `grid` reached [`MAX_REFERENCE_SAMPLES`]: the integration
+    /// stopped there.
+    grid_full: bool,
 }
 
 /// Integrates one stance phase from a validated touchdown state, locating
@@ -294,7 +364,7 @@ fn integrate_stance(
     let max_step = params.spring_period() / 8.0;
     let rhs = |y: &Vector4<f64>| params.stance_rhs(y);
     let mut solver = Dop853::new(rhs, y0, options.tolerances, max_step);
-    loop {
+    for _ in 0..options.max_steps {
         if solver.step().is_err() {
             return Err((Failure::IntegrationFailed, solver.t));
         }
@@ -319,12 +389,19 @@ fn integrate_stance(
             let dense = dense.as_ref().unwrap();
             let mut i = samples.len();
             while (i as f64) * *dt <= t_end {
+                if i == MAX_REFERENCE_SAMPLES {
+                    recording.grid_full = true;
+                    return Err((Failure::NoLiftoff, solver.t));
+                }
                 let t = i as f64 * *dt;
                 samples.push((t, dense.eval(t)));
                 i += 1;
             }
         }
         if let Some((t, y)) = liftoff {
+            if !(t.is_finite() && y.iter().all(|v| v.is_finite())) {
+                return Err((Failure::IntegrationFailed, solver.t));
+            }
             if y[0] * y[1].cos() <= 0.0 {
                 return Err((Failure::ComBelowGround, t));
             }
@@ -350,6 +427,7 @@ fn integrate_stance(
             return Err((Failure::NoLiftoff, solver.t));
         }
     }
+    Err((Failure::NoLiftoff, solver.t))
 }
 
 /// The time in `[lo, hi]` where the interpolated radial velocity, positive
@@ -427,15 +505,18 @@ pub fn stance(
     validate_touchdown(params, touchdown_state)?;
     let mut recording = Recording {
         steps: Some(Vec::new()),
-        grid: None,
+        ..Recording::default()
     };
     let end = integrate_stance(params, touchdown_state, options, &mut recording);
-    let (t, states) = recording
+    let (t, states): (Vec<f64>, Vec<CartesianState>) = recording
         .steps
         .unwrap_or_default()
         .iter()
         .map(|(t, y)| (*t, to_cartesian(y)))
         .unzip();
+    if !states.iter().flatten().all(|v| v.is_finite()) {
+        return Err(out_of_range("touchdown_state", "the stance"));
+    }
     Ok(StanceTrajectory { t, states, end })
 }
 
@@ -581,10 +662,19 @@ pub fn hop_reference(
         validate_angle("touchdown_angle", angle)?;
     }
     let mut recording = Recording {
-        steps: None,
         grid: Some((dt, Vec::new())),
+        ..Recording::default()
     };
     let end = integrate_stance(params, touchdown_state, options, &mut recording);
+    if recording.grid_full {
+        return Err(MelpError::Invalid {
+            name: "dt",
+            message: format!(
+                "the stance needs more than MAX_REFERENCE_SAMPLES = {MAX_REFERENCE_SAMPLES} \
+                 samples at dt = {dt}; raise dt or lower t_max"
+            ),
+        });
+    }
     let mut samples: Vec<[f64; 7]> = recording
         .grid
         .map(|(_, grid)| grid)
@@ -594,7 +684,10 @@ pub fn hop_reference(
         .collect();
     let stance_end = match end {
         Ok(end) => end,
-        Err((failure, _)) => return Ok(HopReference::unfinished(dt, samples, Some(failure))),
+        Err((failure, _)) => {
+            let reference = HopReference::unfinished(dt, samples, Some(failure));
+            return check_reference(reference);
+        }
     };
     let mut reference = HopReference::unfinished(dt, Vec::new(), None);
     let liftoff = stance_end.liftoff;
@@ -608,6 +701,15 @@ pub fn hop_reference(
     match flight_time_to_height(params, &liftoff, touchdown_height) {
         Ok(flight_time) => {
             let touchdown_time = stance_end.duration + flight_time;
+            if !touchdown_time.is_finite() {
+                return Err(out_of_range("touchdown_state", "the flight time"));
+            }
+            at_most(
+                "dt",
+                "samples (touchdown_time / dt + 1)",
+                touchdown_time / dt + 1.0,
+                MAX_REFERENCE_SAMPLES,
+            )?;
             let mut i = samples.len();
             while (i as f64) * dt <= touchdown_time {
                 let t = i as f64 * dt;
@@ -621,7 +723,29 @@ pub fn hop_reference(
         Err(failure) => reference.failure = Some(failure),
     }
     reference.samples = samples;
-    Ok(reference)
+    check_reference(reference)
+}
+
+/// `Ok(reference)` when every number it holds is finite, apart from the NaN
+/// of the events a failed hop does not reach.
+fn check_reference(reference: HopReference) -> Result<HopReference> {
+    let events_reached = reference.failure.is_none();
+    let finite_samples = reference.samples.iter().flatten().all(|v| v.is_finite());
+    let finite_events = !events_reached
+        || [
+            reference.liftoff_time,
+            reference.apex_time,
+            reference.touchdown_time,
+        ]
+        .iter()
+        .chain(&reference.liftoff_state)
+        .chain(&reference.touchdown_state)
+        .all(|v| v.is_finite());
+    if finite_samples && finite_events {
+        Ok(reference)
+    } else {
+        Err(out_of_range("touchdown_state", "the hop"))
+    }
 }
 
 fn validate_angle(name: &'static str, angle: f64) -> Result<()> {
@@ -658,7 +782,17 @@ pub fn return_map(
     params.validate()?;
     options.validate()?;
     validate_return_map_inputs(apex, touchdown_angle)?;
-    Ok(return_map_unchecked(params, apex, touchdown_angle, options))
+    checked_apex(return_map_unchecked(params, apex, touchdown_angle, options))
+}
+
+/// The next apex, unless it leaves the range of `f64`.
+fn checked_apex(next: Outcome<Apex>) -> Result<Outcome<Apex>> {
+    match next {
+        Ok(apex) if !(apex.speed.is_finite() && apex.height.is_finite()) => {
+            Err(out_of_range("apex_height", "the next apex"))
+        }
+        next => Ok(next),
+    }
 }
 
 fn validate_return_map_inputs(apex: &Apex, touchdown_angle: f64) -> Result<()> {
@@ -701,11 +835,14 @@ fn return_map_unchecked(
 /// sign change to 1e-12 rad. Energy is conserved, so equal speed means the
 /// same apex height too. A foot-placement look-up table is this function
 /// over a grid of speeds.
+///
+/// Up to `201 + 200 × roots` return maps: `interrupt` is checked before each.
 pub fn fixed_points(
     params: &SlipParams,
     speed: f64,
     apex_height: f64,
     options: &StanceOptions,
+    interrupt: &Interrupt,
 ) -> Result<Vec<f64>> {
     params.validate()?;
     options.validate()?;
@@ -716,6 +853,9 @@ pub fn fixed_points(
         height: apex_height,
     };
     let residual = |angle: f64| {
+        if interrupt.check().is_err() {
+            return f64::NAN;
+        }
         return_map_unchecked(params, &apex, angle, options)
             .map_or(f64::NAN, |next| next.speed - speed)
     };
@@ -728,6 +868,7 @@ pub fn fixed_points(
         .filter(|angle| angle.abs() >= min_abs)
         .collect();
     let values: Vec<f64> = grid.iter().map(|&a| residual(a)).collect();
+    interrupt.check()?;
     let mut roots = Vec::new();
     for i in 0..grid.len() {
         if values[i] == 0.0 {
@@ -745,6 +886,7 @@ pub fn fixed_points(
     }
     // Equal speed means equal apex height only when the flight rises after
     // liftoff; keep the true fixed points of the (speed, height) map.
+    interrupt.check()?;
     roots.retain(|&angle| {
         return_map_unchecked(params, &apex, angle, options)
             .is_ok_and(|next| (next.height - apex_height).abs() <= 1e-6 * apex_height.max(1.0))
@@ -808,7 +950,7 @@ fn in_row(i: usize, error: MelpError) -> MelpError {
             message: format!("row {i}: {message}"),
         },
         other => MelpError::Invalid {
-            name: "batch",
+            name: other.name().unwrap_or("batch"),
             message: format!("row {i}: {other}"),
         },
     }
@@ -825,18 +967,23 @@ fn stance_outcome(
 
 /// [`stance_end`] over a batch, in parallel on the current rayon pool.
 /// Item `i` is independent of the others and of the thread count, so the
-/// result is bit-identical to [`stance_batch_serial`].
+/// result is bit-identical to [`stance_batch_serial`]. `interrupt` is
+/// checked before each item.
 pub fn stance_batch(
     params: &[SlipParams],
     touchdown_states: &[CartesianState],
     options: &StanceOptions,
+    interrupt: &Interrupt,
 ) -> Result<Vec<Outcome<StanceEnd>>> {
     let param = validate_stance_batch(params, touchdown_states, options)?;
-    Ok(touchdown_states
+    touchdown_states
         .par_iter()
         .enumerate()
-        .map(|(i, td)| stance_outcome(param(i), td, options))
-        .collect())
+        .map(|(i, td)| {
+            interrupt.check()?;
+            Ok(stance_outcome(param(i), td, options))
+        })
+        .collect()
 }
 
 /// The serial loop that [`stance_batch`] parallelises.
@@ -844,13 +991,17 @@ pub fn stance_batch_serial(
     params: &[SlipParams],
     touchdown_states: &[CartesianState],
     options: &StanceOptions,
+    interrupt: &Interrupt,
 ) -> Result<Vec<Outcome<StanceEnd>>> {
     let param = validate_stance_batch(params, touchdown_states, options)?;
-    Ok(touchdown_states
+    touchdown_states
         .iter()
         .enumerate()
-        .map(|(i, td)| stance_outcome(param(i), td, options))
-        .collect())
+        .map(|(i, td)| {
+            interrupt.check()?;
+            Ok(stance_outcome(param(i), td, options))
+        })
+        .collect()
 }
 
 fn validate_stance_batch<'a>(
@@ -866,29 +1017,48 @@ fn validate_stance_batch<'a>(
     Ok(param)
 }
 
-/// [`hop_reference`] over a batch, in parallel (bit-identical to a loop).
+/// [`hop_reference`] over a batch, in parallel (bit-identical to a loop);
+/// the references hold at most [`MAX_BATCH_SAMPLES`] rows in all.
+/// `interrupt` is checked before each item.
 pub fn hop_reference_batch(
     params: &[SlipParams],
     touchdown_states: &[CartesianState],
     dt: f64,
     flight_end: FlightEnd,
     options: &StanceOptions,
+    interrupt: &Interrupt,
 ) -> Result<Vec<HopReference>> {
     let param = validate_stance_batch(params, touchdown_states, options)?;
+    let total = AtomicUsize::new(0);
     touchdown_states
         .par_iter()
         .enumerate()
-        .map(|(i, td)| hop_reference(param(i), td, dt, flight_end, options))
+        .map(|(i, td)| {
+            interrupt.check()?;
+            let reference =
+                hop_reference(param(i), td, dt, flight_end, options).map_err(|e| in_row(i, e))?;
+            let rows = reference.samples.len();
+            let so_far = total.fetch_add(rows, Ordering::Relaxed) + rows;
+            at_most(
+                "dt",
+                "samples of the whole batch",
+                so_far as f64,
+                MAX_BATCH_SAMPLES,
+            )?;
+            Ok(reference)
+        })
         .collect()
 }
 
 /// [`return_map`] over a batch of apexes and touchdown angles, in parallel
 /// (bit-identical to a loop).
+/// `interrupt` is checked before each item.
 pub fn return_map_batch(
     params: &[SlipParams],
     apexes: &[Apex],
     touchdown_angles: &[f64],
     options: &StanceOptions,
+    interrupt: &Interrupt,
 ) -> Result<Vec<Outcome<Apex>>> {
     options.validate()?;
     if apexes.len() != touchdown_angles.len() {
@@ -902,12 +1072,16 @@ pub fn return_map_batch(
     for (i, (apex, angle)) in apexes.iter().zip(touchdown_angles).enumerate() {
         validate_return_map_inputs(apex, *angle).map_err(|e| in_row(i, e))?;
     }
-    Ok(apexes
+    apexes
         .par_iter()
         .zip(touchdown_angles)
         .enumerate()
-        .map(|(i, (apex, angle))| return_map_unchecked(param(i), apex, *angle, options))
-        .collect())
+        .map(|(i, (apex, angle))| {
+            interrupt.check()?;
+            checked_apex(return_map_unchecked(param(i), apex, *angle, options))
+                .map_err(|e| in_row(i, e))
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -1018,7 +1192,8 @@ mod tests {
     fn hop_reference_is_periodic_for_a_fixed_point() {
         let p = params();
         let (speed, height) = (1.0, 1.05);
-        let angles = fixed_points(&p, speed, height, &StanceOptions::default()).unwrap();
+        let never = Interrupt::default();
+        let angles = fixed_points(&p, speed, height, &StanceOptions::default(), &never).unwrap();
         assert!(!angles.is_empty());
         for angle in angles {
             let next = return_map(
@@ -1065,19 +1240,93 @@ mod tests {
     }
 
     #[test]
+    fn a_tiny_dt_is_an_error_naming_dt_and_the_bound() {
+        let td = [-0.199, 1.0, 0.9798, -0.5];
+        let opts = StanceOptions::default();
+        let error = hop_reference(&params(), &td, 1e-12, FlightEnd::TouchdownHeight, &opts)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("dt") && error.contains("1000000"), "{error}");
+        // A flight too long to sample: the flight bound names dt as well.
+        let slow = SlipParams::new(47.9, 1.0, 12_000.0, 1e-6).unwrap();
+        let error = hop_reference(&slow, &td, 1e-3, FlightEnd::TouchdownHeight, &opts)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("dt") && error.contains("1000000"), "{error}");
+    }
+
+    #[test]
+    fn a_stance_that_never_lifts_off_ends_within_the_step_bound() {
+        // At rest below the rest length: the mass bounces on its spring forever.
+        let p = params();
+        let opts = StanceOptions {
+            t_max: 1e300,
+            max_steps: 1000,
+            ..StanceOptions::default()
+        };
+        let trajectory = stance(&p, &[0.0, 0.0, 0.99, 0.0], &opts).unwrap();
+        assert!(matches!(trajectory.end, Err((Failure::NoLiftoff, _))));
+        assert_eq!(trajectory.t.len(), 1001);
+        let too_many = StanceOptions {
+            max_steps: MAX_STANCE_STEPS + 1,
+            ..opts
+        };
+        let error = stance(&p, &[0.0, 0.0, 0.99, 0.0], &too_many).unwrap_err();
+        assert!(error.to_string().contains("max_steps"), "{error}");
+    }
+
+    #[test]
+    fn results_beyond_f64_are_errors_not_infinities() {
+        let p = params();
+        let error = energies(&p, &[[0.0, 1e200, 0.5, 0.0]]).unwrap_err();
+        assert!(error.to_string().contains("states"), "{error}");
+        assert!(SlipParams::new(1e-300, 1.0, 1e300, 9.81).is_err());
+        let apex = Apex {
+            speed: 0.0,
+            height: 1e300,
+        };
+        // A fall from 1e300 m: the touchdown speed alone is finite, the
+        // liftoff and next apex are too; whatever comes back is finite.
+        match return_map(&p, &apex, 0.1, &StanceOptions::default()) {
+            Ok(Ok(next)) => assert!(next.speed.is_finite() && next.height.is_finite()),
+            Ok(Err(_)) | Err(_) => {}
+        }
+    }
+
+    #[test]
+    fn a_raised_interrupt_stops_a_batch() {
+        let p = [params()];
+        let states = vec![touchdown(-0.2, 1.0, 0.5); 16];
+        let interrupt = Interrupt::default();
+        interrupt.raise();
+        let opts = StanceOptions::default();
+        assert_eq!(
+            stance_batch(&p, &states, &opts, &interrupt),
+            Err(MelpError::Interrupted)
+        );
+        assert_eq!(
+            fixed_points(&p[0], 1.0, 1.05, &opts, &interrupt),
+            Err(MelpError::Interrupted)
+        );
+    }
+
+    #[test]
     fn batch_equals_serial_bitwise() {
         let p = [params()];
         let states: Vec<_> = (0..64)
             .map(|i| touchdown(-0.3 + 0.01 * i as f64, 0.5 + 0.01 * i as f64, 0.4))
             .collect();
         let opts = StanceOptions::default();
-        let serial = stance_batch_serial(&p, &states, &opts).unwrap();
+        let never = Interrupt::default();
+        let serial = stance_batch_serial(&p, &states, &opts, &never).unwrap();
         for threads in [1, 2, 3] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            let parallel = pool.install(|| stance_batch(&p, &states, &opts)).unwrap();
+            let parallel = pool
+                .install(|| stance_batch(&p, &states, &opts, &never))
+                .unwrap();
             for (a, b) in serial.iter().zip(&parallel) {
                 let (a, b) = (a.unwrap(), b.unwrap());
                 assert_eq!(a.duration.to_bits(), b.duration.to_bits());
