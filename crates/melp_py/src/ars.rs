@@ -1,12 +1,12 @@
 //! Bindings of `slip_core::ars`.
 
-use crate::convert::{matrix, to_numpy, value_error, vector};
+use crate::convert::{count, guard, integer, matrix, to_numpy, value_error, vector};
 use crate::policy::SparseLinearPolicy;
 use numpy::PyArrayDyn;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use slip_core::ars::{self as core, ArsConfig, ArsVersion};
+use slip_core::ars::{self as core, ArsConfig, ArsVersion, MAX_DIMENSION, MAX_DIRECTIONS};
 use std::path::PathBuf;
 
 /// Running mean and variance of observations (Welford), mergeable.
@@ -16,25 +16,36 @@ pub struct RunningStats(pub core::RunningStats);
 
 #[pymethods]
 impl RunningStats {
+    /// Empty statistics of `dim` components (`0 <= dim <= 2**20`).
     #[new]
-    fn new(dim: usize) -> Self {
-        Self(core::RunningStats::new(dim))
+    fn new(dim: &Bound<'_, PyAny>) -> PyResult<Self> {
+        guard(|| {
+            let dim = count("dim", dim, 0, MAX_DIMENSION)?;
+            core::RunningStats::checked(dim)
+                .map(Self)
+                .map_err(value_error)
+        })
     }
-    /// Adds one observation (shape (dim,)) or a batch (shape (n, dim)).
+    /// Adds one observation (shape (dim,)) or a batch (shape (n, dim)); on
+    /// error nothing is added, not even the rows before the bad one.
     fn push(&mut self, observations: &Bound<'_, PyAny>) -> PyResult<()> {
-        let dim = self.0.dim();
-        let rows = match vector("observations", observations, Some(dim)) {
-            Ok(row) => row,
-            Err(_) => matrix("observations", observations, Some(dim))?.2,
-        };
-        for row in rows.chunks(dim.max(1)) {
-            self.0.push(row).map_err(value_error)?;
-        }
-        Ok(())
+        guard(|| {
+            let dim = self.0.dim();
+            let rows = match vector("observations", observations, Some(dim)) {
+                Ok(row) => row,
+                Err(_) => matrix("observations", observations, Some(dim))?.2,
+            };
+            let mut updated = self.0.clone();
+            for row in rows.chunks(dim.max(1)) {
+                updated.push(row).map_err(value_error)?;
+            }
+            self.0 = updated;
+            Ok(())
+        })
     }
     /// Adds every observation counted by `other`.
     fn merge(&mut self, other: &RunningStats) -> PyResult<()> {
-        self.0.merge(&other.0).map_err(value_error)
+        guard(|| self.0.merge(&other.0).map_err(value_error))
     }
     #[getter]
     fn count(&self) -> u64 {
@@ -76,11 +87,12 @@ fn observation_indices(
     items: &[Bound<'_, PyAny>],
 ) -> PyResult<Vec<usize>> {
     let names = policy.0.observation_names();
+    let last = names.len() - 1;
     items
         .iter()
         .map(|item| {
-            if let Ok(i) = item.extract::<usize>() {
-                return Ok(i);
+            if item.is_instance_of::<pyo3::types::PyInt>() || item.hasattr("__index__")? {
+                return count("unnormalized", item, 0, last);
             }
             let name: String = item.extract().map_err(|_| {
                 PyValueError::new_err("unnormalized must hold observation names or indices")
@@ -95,43 +107,55 @@ fn observation_indices(
 #[pymethods]
 impl ARS {
     #[new]
-    #[pyo3(signature = (policy, n_directions = 8, top_directions = None, step_size = 0.02, noise = 0.03, version = "v2", seed = 0, unnormalized = Vec::new()))]
+    #[pyo3(signature = (policy, n_directions = None, top_directions = None, step_size = 0.02, noise = 0.03, version = "v2", seed = None, unnormalized = Vec::new()))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         policy: &SparseLinearPolicy,
-        n_directions: usize,
-        top_directions: Option<usize>,
+        n_directions: Option<&Bound<'_, PyAny>>,
+        top_directions: Option<&Bound<'_, PyAny>>,
         step_size: f64,
         noise: f64,
         version: &str,
-        seed: u64,
+        seed: Option<&Bound<'_, PyAny>>,
         unnormalized: Vec<Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let config = ArsConfig {
-            version: self::version(version)?,
-            n_directions,
-            top_directions: top_directions.unwrap_or(n_directions),
-            step_size,
-            noise,
-            seed,
-            unnormalized: observation_indices(policy, &unnormalized)?,
-        };
-        core::Ars::new(policy.0.clone(), config)
-            .map(Self)
-            .map_err(value_error)
+        guard(|| {
+            let n_directions = match n_directions {
+                None => 8,
+                Some(n) => count("n_directions", n, 1, MAX_DIRECTIONS)?,
+            };
+            let top_directions = match top_directions {
+                Some(b) if !b.is_none() => count("top_directions", b, 1, n_directions)?,
+                _ => n_directions,
+            };
+            let config = ArsConfig {
+                version: self::version(version)?,
+                n_directions,
+                top_directions,
+                step_size,
+                noise,
+                seed: seed.map_or(Ok(0), |s| integer("seed", s, 0, u64::MAX))?,
+                unnormalized: observation_indices(policy, &unnormalized)?,
+            };
+            core::Ars::new(policy.0.clone(), config)
+                .map(Self)
+                .map_err(value_error)
+        })
     }
 
     /// The `2N` perturbed weight matrices, shape (2N, n_actions,
     /// n_observations): `W + noise δ_k` in rows `k < N`, `W − noise δ_k` in
     /// rows `N + k`.
-    fn ask<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        let p = self.0.policy();
-        let shape = [
-            2 * self.0.config().n_directions,
-            p.n_actions(),
-            p.n_observations(),
-        ];
-        to_numpy(py, &shape, self.0.ask())
+    fn ask<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            let p = self.0.policy();
+            let shape = [
+                2 * self.0.config().n_directions,
+                p.n_actions(),
+                p.n_observations(),
+            ];
+            Ok(to_numpy(py, &shape, self.0.ask()))
+        })
     }
 
     /// `(mean, std)` the asked policies are evaluated with.
@@ -140,10 +164,12 @@ impl ARS {
     fn normalization<'py>(
         &self,
         py: Python<'py>,
-    ) -> (Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>) {
-        let n = self.0.normalization();
-        let dim = n.mean.len();
-        (to_numpy(py, &[dim], n.mean), to_numpy(py, &[dim], n.std))
+    ) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>)> {
+        guard(|| {
+            let n = self.0.normalization();
+            let dim = n.mean.len();
+            Ok((to_numpy(py, &[dim], n.mean), to_numpy(py, &[dim], n.std)))
+        })
     }
 
     /// Updates W from the `2N` returns of the asked policies and merges
@@ -156,32 +182,34 @@ impl ARS {
         returns: &Bound<'py, PyAny>,
         observations: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let r = vector("returns", returns, Some(2 * self.0.config().n_directions))?;
-        let stats = match observations {
-            None => None,
-            Some(o) => Some(match o.extract::<RunningStats>() {
-                Ok(s) => s.0,
-                Err(_) => {
-                    let mut s = RunningStats::new(self.0.stats().dim());
-                    s.push(o)?;
-                    s.0
-                }
-            }),
-        };
-        let report = self.0.tell(&r, stats.as_ref()).map_err(value_error)?;
-        let dict = PyDict::new(py);
-        dict.set_item("iteration", report.iteration)?;
-        dict.set_item("mean_return", report.mean_return)?;
-        dict.set_item("max_return", report.max_return)?;
-        dict.set_item("reward_std", report.reward_std)?;
-        dict.set_item("step_norm", report.step_norm)?;
-        Ok(dict)
+        guard(|| {
+            let r = vector("returns", returns, Some(2 * self.0.config().n_directions))?;
+            let stats = match observations {
+                None => None,
+                Some(o) => Some(match o.extract::<RunningStats>() {
+                    Ok(s) => s.0,
+                    Err(_) => {
+                        let mut s = RunningStats(core::RunningStats::new(self.0.stats().dim()));
+                        s.push(o)?;
+                        s.0
+                    }
+                }),
+            };
+            let report = self.0.tell(&r, stats.as_ref()).map_err(value_error)?;
+            let dict = PyDict::new(py);
+            dict.set_item("iteration", report.iteration)?;
+            dict.set_item("mean_return", report.mean_return)?;
+            dict.set_item("max_return", report.max_return)?;
+            dict.set_item("reward_std", report.reward_std)?;
+            dict.set_item("step_norm", report.step_norm)?;
+            Ok(dict)
+        })
     }
 
     /// The current policy with the current normalization built in.
     #[getter]
-    fn policy(&self) -> SparseLinearPolicy {
-        SparseLinearPolicy(self.0.policy())
+    fn policy(&self) -> PyResult<SparseLinearPolicy> {
+        guard(|| Ok(SparseLinearPolicy(self.0.policy())))
     }
     #[getter]
     fn iteration(&self) -> u64 {
@@ -213,20 +241,22 @@ impl ARS {
         Ok(dict)
     }
     /// Writes the full state (JSON) atomically to `path`.
+    /// It refuses (`ValueError`) a state that would not load back, so the
+    /// file at `path` is never replaced by a worse one.
     fn save(&self, path: PathBuf) -> PyResult<()> {
-        self.0.save(&path).map_err(value_error)
+        guard(|| self.0.save(&path).map_err(value_error))
     }
     /// Restores a state written by `save`; it continues bit for bit.
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Self> {
-        core::Ars::load(&path).map(Self).map_err(value_error)
+        guard(|| core::Ars::load(&path).map(Self).map_err(value_error))
     }
-    fn to_json(&self) -> String {
-        self.0.to_json()
+    fn to_json(&self) -> PyResult<String> {
+        guard(|| Ok(self.0.to_json()))
     }
     #[staticmethod]
     fn from_json(text: &str) -> PyResult<Self> {
-        core::Ars::from_json(text).map(Self).map_err(value_error)
+        guard(|| core::Ars::from_json(text).map(Self).map_err(value_error))
     }
     fn __eq__(&self, other: &ARS) -> bool {
         self.0 == other.0

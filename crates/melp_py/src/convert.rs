@@ -1,35 +1,76 @@
 //! Conversions shared by the bindings: array-likes to Rust vectors with
-//! shape checks, core errors to `ValueError`, panics caught, thread pools.
+//! shape checks, integers with range checks, core errors to `ValueError`,
+//! panics caught, thread pools, Ctrl-C.
+//!
+//! Every binding body runs under [`guard`] (or [`run`] /
+//! [`run_interruptible`], which guard the core work they release the GIL
+//! for): a panic becomes a `ValueError` saying it is an internal error, and
+//! never reaches Python as a `PanicException`.
 
 use numpy::ndarray::{Array, IxDyn};
 use numpy::{AllowTypeChange, IntoPyArray, PyArrayDyn, PyArrayLikeDyn};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyInt};
+use slip_core::error::Interrupt;
 use slip_core::MelpError;
+use std::any::Any;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::mpsc;
+use std::time::Duration;
+
+/// Threads a call may ask for (`threads=`).
+pub const MAX_THREADS: usize = 1024;
+
+/// How often a long call looks for Ctrl-C.
+const SIGNAL_POLL: Duration = Duration::from_millis(50);
 
 /// A core error as the Python `ValueError` it becomes.
 pub fn value_error(error: MelpError) -> PyErr {
     PyValueError::new_err(error.to_string())
 }
 
-/// Runs core work with the GIL released, on `threads` threads (the global
-/// rayon pool when `None`); a panic becomes a `ValueError`.
+/// The `ValueError` of a caught panic (a bug in the core or the bindings).
+fn panic_error(panic: Box<dyn Any + Send>) -> PyErr {
+    let message = panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into());
+    PyValueError::new_err(format!("internal error in melp._core: {message}"))
+}
+
+/// The panic guard of a binding: runs `body` (with the GIL held) and turns a
+/// panic into a `ValueError`, so that no `PanicException` reaches Python.
+pub fn guard<T>(body: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    catch_unwind(AssertUnwindSafe(body)).unwrap_or_else(|panic| Err(panic_error(panic)))
+}
+
+/// The thread pool of `threads` (`None`: the global rayon pool).
+fn pool(threads: Option<usize>) -> PyResult<Option<rayon::ThreadPool>> {
+    match threads {
+        None => Ok(None),
+        Some(n) if n == 0 || n > MAX_THREADS => Err(PyValueError::new_err(format!(
+            "threads must be between 1 and {MAX_THREADS}, got {n}"
+        ))),
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map(Some)
+            .map_err(|e| PyValueError::new_err(format!("threads: {e}"))),
+    }
+}
+
+/// Runs short core work with the GIL released, on `threads` threads (the
+/// global rayon pool when `None`); a panic becomes a `ValueError`. For work
+/// that is bounded well below a second; longer work goes through
+/// [`run_interruptible`].
 pub fn run<T: Send>(
     py: Python<'_>,
     threads: Option<usize>,
     work: impl FnOnce() -> slip_core::Result<T> + Send,
 ) -> PyResult<T> {
-    let pool = match threads {
-        None => None,
-        Some(0) => return Err(PyValueError::new_err("threads must be >= 1, got 0")),
-        Some(n) => Some(
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .map_err(|e| PyValueError::new_err(format!("threads: {e}")))?,
-        ),
-    };
+    let pool = pool(threads)?;
     let outcome = py.detach(|| {
         catch_unwind(AssertUnwindSafe(|| match &pool {
             Some(pool) => pool.install(work),
@@ -38,16 +79,109 @@ pub fn run<T: Send>(
     });
     match outcome {
         Ok(result) => result.map_err(value_error),
-        Err(panic) => {
-            let message = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".into());
-            Err(PyValueError::new_err(format!(
-                "internal error in melp._core: {message}"
-            )))
+        Err(panic) => Err(panic_error(panic)),
+    }
+}
+
+/// [`run`] for work that may take long (batches, searches): the work runs
+/// on a helper thread while this one, every 50 ms, takes the GIL to look
+/// for signals. On Ctrl-C the work's [`Interrupt`] is raised, the work stops
+/// at its next check, and the `KeyboardInterrupt` is raised in Python.
+pub fn run_interruptible<T: Send>(
+    py: Python<'_>,
+    threads: Option<usize>,
+    work: impl FnOnce(&Interrupt) -> slip_core::Result<T> + Send,
+) -> PyResult<T> {
+    let pool = pool(threads)?;
+    let interrupt = Interrupt::default();
+    let (sender, receiver) = mpsc::channel();
+    std::thread::scope(|scope| {
+        let (pool, interrupt) = (&pool, &interrupt);
+        scope.spawn(move || {
+            let outcome = catch_unwind(AssertUnwindSafe(|| match pool {
+                Some(pool) => pool.install(|| work(interrupt)),
+                None => work(interrupt),
+            }));
+            let _ = sender.send(outcome);
+        });
+        let mut signal: Option<PyErr> = None;
+        let mut receiver = receiver;
+        loop {
+            let wait = if signal.is_some() {
+                Duration::MAX
+            } else {
+                SIGNAL_POLL
+            };
+            let (back, received) = py.detach(move || {
+                let received = receiver.recv_timeout(wait);
+                (receiver, received)
+            });
+            receiver = back;
+            match received {
+                Ok(outcome) => {
+                    return match (signal, outcome) {
+                        (Some(error), _) => Err(error),
+                        (None, Ok(result)) => result.map_err(value_error),
+                        (None, Err(panic)) => Err(panic_error(panic)),
+                    };
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) => {
+                    if let Err(error) = py.check_signals() {
+                        interrupt.raise();
+                        signal = Some(error);
+                    }
+                }
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    return Err(PyValueError::new_err(
+                        "internal error in melp._core: the worker thread ended without a result",
+                    ));
+                }
+            }
         }
+    })
+}
+
+/// An integer argument in `[min, max]`: a Python `int` (or anything with
+/// `__index__`, such as a numpy integer; not a bool). Out of range is a
+/// `ValueError` naming `name` and the range; not an integer, too.
+pub fn integer(name: &str, obj: &Bound<'_, PyAny>, min: u64, max: u64) -> PyResult<u64> {
+    let out_of_range = || {
+        PyValueError::new_err(format!(
+            "{name} must be an integer between {min} and {max}, got {}",
+            obj.repr().map_or_else(|_| "?".into(), |r| r.to_string())
+        ))
+    };
+    if obj.is_instance_of::<PyBool>() {
+        return Err(out_of_range());
+    }
+    let index = if obj.is_instance_of::<PyInt>() {
+        obj.clone()
+    } else {
+        obj.call_method0("__index__").map_err(|_| {
+            PyValueError::new_err(format!(
+                "{name} must be an integer, got {}",
+                obj.get_type()
+                    .name()
+                    .map_or_else(|_| "?".into(), |n| n.to_string())
+            ))
+        })?
+    };
+    match index.extract::<u64>() {
+        Ok(value) if (min..=max).contains(&value) => Ok(value),
+        _ => Err(out_of_range()),
+    }
+}
+
+/// A size or count argument in `[min, max]` (see [`integer`]).
+pub fn count(name: &str, obj: &Bound<'_, PyAny>, min: usize, max: usize) -> PyResult<usize> {
+    integer(name, obj, min as u64, max as u64).map(|v| v as usize)
+}
+
+/// The optional `threads=` argument: `None`, or between 1 and [`MAX_THREADS`].
+pub fn threads(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<usize>> {
+    match obj {
+        Some(obj) if !obj.is_none() => count("threads", obj, 1, MAX_THREADS).map(Some),
+        _ => Ok(None),
     }
 }
 

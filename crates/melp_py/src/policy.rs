@@ -1,6 +1,6 @@
 //! Bindings of `slip_core::policy`.
 
-use crate::convert::{floats, matrix, run, to_numpy, value_error, vector};
+use crate::convert::{floats, guard, matrix, run, threads, to_numpy, value_error, vector};
 use numpy::PyArrayDyn;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -27,6 +27,27 @@ fn weights_matrix(obj: &Bound<'_, PyAny>) -> PyResult<DMatrix<f64>> {
     Ok(row_major(rows, cols, &data))
 }
 
+/// The mask of trainable entries: booleans, or numbers that are 0 or 1.
+fn mask_matrix(obj: &Bound<'_, PyAny>, n_act: usize, n_obs: usize) -> PyResult<DMatrix<bool>> {
+    let m = floats("mask", obj)?;
+    if m.shape != [n_act, n_obs] {
+        return Err(PyValueError::new_err(format!(
+            "mask must have the shape of weights ({n_act}, {n_obs}), got {:?}",
+            m.shape
+        )));
+    }
+    if let Some(bad) = m.data.iter().find(|v| **v != 0.0 && **v != 1.0) {
+        return Err(PyValueError::new_err(format!(
+            "mask must hold booleans (or 0 and 1), got {bad}"
+        )));
+    }
+    Ok(DMatrix::from_row_iterator(
+        n_act,
+        n_obs,
+        m.data.iter().map(|v| *v == 1.0),
+    ))
+}
+
 #[pymethods]
 impl SparseLinearPolicy {
     /// `weights` is `(n_actions, n_observations)`; `mask` (same shape,
@@ -40,29 +61,22 @@ impl SparseLinearPolicy {
         observation_names: Option<Vec<String>>,
         action_names: Option<Vec<String>>,
     ) -> PyResult<Self> {
-        let w = weights_matrix(weights)?;
-        let (n_act, n_obs) = w.shape();
-        let mask = match mask {
-            None => DMatrix::from_element(n_act, n_obs, true),
-            Some(m) => {
-                let m = floats("mask", m)?;
-                if m.shape != [n_act, n_obs] {
-                    return Err(PyValueError::new_err(format!(
-                        "mask must have the shape of weights ({n_act}, {n_obs}), got {:?}",
-                        m.shape
-                    )));
-                }
-                DMatrix::from_row_iterator(n_act, n_obs, m.data.iter().map(|v| *v != 0.0))
-            }
-        };
-        core::SparseLinearPolicy::new(
-            w,
-            mask,
-            observation_names.unwrap_or_else(|| default_names("s", n_obs)),
-            action_names.unwrap_or_else(|| default_names("a", n_act)),
-        )
-        .map(Self)
-        .map_err(value_error)
+        guard(|| {
+            let w = weights_matrix(weights)?;
+            let (n_act, n_obs) = w.shape();
+            let mask = match mask {
+                None => DMatrix::from_element(n_act, n_obs, true),
+                Some(m) => mask_matrix(m, n_act, n_obs)?,
+            };
+            core::SparseLinearPolicy::new(
+                w,
+                mask,
+                observation_names.unwrap_or_else(|| default_names("s", n_obs)),
+                action_names.unwrap_or_else(|| default_names("a", n_act)),
+            )
+            .map(Self)
+            .map_err(value_error)
+        })
     }
 
     /// `(n_actions, n_observations)`.
@@ -80,19 +94,23 @@ impl SparseLinearPolicy {
     }
     /// A copy of W, shape (n_actions, n_observations).
     #[getter]
-    fn weights<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        to_numpy(
-            py,
-            &[self.0.n_actions(), self.0.n_observations()],
-            self.0.to_file().weights.concat(),
-        )
+    fn weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            Ok(to_numpy(
+                py,
+                &[self.0.n_actions(), self.0.n_observations()],
+                self.0.to_file().weights.concat(),
+            ))
+        })
     }
     /// A copy of the mask of trainable entries (bool), shape of W.
     #[getter]
     fn mask<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let rows = self.0.to_file().mask;
-        let numpy = py.import("numpy")?;
-        numpy.call_method1("array", (rows,))
+        guard(|| {
+            let rows = self.0.to_file().mask;
+            let numpy = py.import("numpy")?;
+            numpy.call_method1("array", (rows,))
+        })
     }
     #[getter]
     fn observation_names(&self) -> Vec<String> {
@@ -125,28 +143,36 @@ impl SparseLinearPolicy {
         py: Python<'py>,
         observation: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let s = vector("observation", observation, Some(self.0.n_observations()))?;
-        let a = self.0.act(&s).map_err(value_error)?;
-        Ok(to_numpy(py, &[a.len()], a))
+        guard(|| {
+            let s = vector("observation", observation, Some(self.0.n_observations()))?;
+            let a = self.0.act(&s).map_err(value_error)?;
+            Ok(to_numpy(py, &[a.len()], a))
+        })
     }
 
     /// The trainable entries of W, row-major, shape (n_trainable,).
-    fn parameters<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        let p = self.0.parameters();
-        to_numpy(py, &[p.len()], p)
+    fn parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            let p = self.0.parameters();
+            Ok(to_numpy(py, &[p.len()], p))
+        })
     }
 
     /// Adds `delta` (one value per trainable entry) to the trainable entries.
     fn add_to_parameters(&mut self, delta: &Bound<'_, PyAny>) -> PyResult<()> {
-        let d = vector("delta", delta, None)?;
-        self.0.add_to_parameters(&d).map_err(value_error)
+        guard(|| {
+            let d = vector("delta", delta, None)?;
+            self.0.add_to_parameters(&d).map_err(value_error)
+        })
     }
 
     /// Replaces W (same shape).
     fn set_weights(&mut self, weights: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.0
-            .set_weights(weights_matrix(weights)?)
-            .map_err(value_error)
+        guard(|| {
+            self.0
+                .set_weights(weights_matrix(weights)?)
+                .map_err(value_error)
+        })
     }
 
     /// Sets the observation normalization `(s - mean) / std`.
@@ -155,34 +181,40 @@ impl SparseLinearPolicy {
         mean: &Bound<'_, PyAny>,
         std: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
-        let n = Some(self.0.n_observations());
-        let (mean, std) = (vector("mean", mean, n)?, vector("std", std, n)?);
-        self.0.set_normalization(&mean, &std).map_err(value_error)
+        guard(|| {
+            let n = Some(self.0.n_observations());
+            let (mean, std) = (vector("mean", mean, n)?, vector("std", std, n)?);
+            self.0.set_normalization(&mean, &std).map_err(value_error)
+        })
     }
 
     /// Writes the policy (JSON, see the module docs) atomically to `path`.
     fn save(&self, path: PathBuf) -> PyResult<()> {
-        self.0.save(&path).map_err(value_error)
+        guard(|| self.0.save(&path).map_err(value_error))
     }
 
     /// Reads a policy written by `save`.
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Self> {
-        core::SparseLinearPolicy::load(&path)
-            .map(Self)
-            .map_err(value_error)
+        guard(|| {
+            core::SparseLinearPolicy::load(&path)
+                .map(Self)
+                .map_err(value_error)
+        })
     }
 
-    fn to_json(&self) -> String {
-        self.0.to_json()
+    fn to_json(&self) -> PyResult<String> {
+        guard(|| Ok(self.0.to_json()))
     }
 
     #[staticmethod]
     fn from_json(text: &str) -> PyResult<Self> {
-        let file = serde_json_from_str(text)?;
-        core::SparseLinearPolicy::from_file(file)
-            .map(Self)
-            .map_err(value_error)
+        guard(|| {
+            let file = serde_json_from_str(text)?;
+            core::SparseLinearPolicy::from_file(file)
+                .map(Self)
+                .map_err(value_error)
+        })
     }
 
     fn __repr__(&self) -> String {
@@ -208,28 +240,31 @@ fn act_batch<'py>(
     observations: &Bound<'py, PyAny>,
     mean: Option<&Bound<'py, PyAny>>,
     std: Option<&Bound<'py, PyAny>>,
-    threads: Option<usize>,
+    threads: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let w = floats("weights", weights)?;
-    let (batch, n_obs, obs) = matrix("observations", observations, None)?;
-    let [b, n_act, cols] = w.shape[..] else {
-        return Err(PyValueError::new_err(format!(
-            "weights must have shape (B, n_actions, n_observations), got {:?}",
-            w.shape
-        )));
-    };
-    if b != batch || cols != n_obs {
-        return Err(PyValueError::new_err(format!(
+    guard(|| {
+        let threads = self::threads(threads)?;
+        let w = floats("weights", weights)?;
+        let (batch, n_obs, obs) = matrix("observations", observations, None)?;
+        let [b, n_act, cols] = w.shape[..] else {
+            return Err(PyValueError::new_err(format!(
+                "weights must have shape (B, n_actions, n_observations), got {:?}",
+                w.shape
+            )));
+        };
+        if b != batch || cols != n_obs {
+            return Err(PyValueError::new_err(format!(
             "weights must have shape ({batch}, n_actions, {n_obs}) to match observations, got {:?}",
             w.shape
         )));
-    }
-    let mean = mean.map_or(Ok(vec![0.0; n_obs]), |m| vector("mean", m, Some(n_obs)))?;
-    let std = std.map_or(Ok(vec![1.0; n_obs]), |s| vector("std", s, Some(n_obs)))?;
-    let actions = run(py, threads, || {
-        core::act_batch(&w.data, &obs, n_obs, &mean, &std)
-    })?;
-    Ok(to_numpy(py, &[batch, n_act], actions))
+        }
+        let mean = mean.map_or(Ok(vec![0.0; n_obs]), |m| vector("mean", m, Some(n_obs)))?;
+        let std = std.map_or(Ok(vec![1.0; n_obs]), |s| vector("std", s, Some(n_obs)))?;
+        let actions = run(py, threads, || {
+            core::act_batch(&w.data, &obs, n_obs, &mean, &std)
+        })?;
+        Ok(to_numpy(py, &[batch, n_act], actions))
+    })
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -1,6 +1,8 @@
 //! Bindings of `slip_core::slip`.
 
-use crate::convert::{rows4, run, to_numpy, value_error, vector};
+use crate::convert::{
+    guard, rows4, run, run_interruptible, threads, to_numpy, value_error, vector,
+};
 use numpy::PyArrayDyn;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -18,9 +20,11 @@ impl SlipParams {
     #[new]
     #[pyo3(signature = (mass, leg_length, stiffness, gravity = 9.81))]
     fn new(mass: f64, leg_length: f64, stiffness: f64, gravity: f64) -> PyResult<Self> {
-        core::SlipParams::new(mass, leg_length, stiffness, gravity)
-            .map(Self)
-            .map_err(value_error)
+        guard(|| {
+            core::SlipParams::new(mass, leg_length, stiffness, gravity)
+                .map(Self)
+                .map_err(value_error)
+        })
     }
 
     #[getter]
@@ -147,11 +151,13 @@ fn stance(
     atol: f64,
     t_max: f64,
 ) -> PyResult<StanceResult> {
-    let params = one_params(params)?;
-    let td = state4("touchdown_state", touchdown_state)?;
-    let opts = options(rtol, atol, t_max);
-    let trajectory = run(py, None, || core::stance(&params, &td, &opts))?;
-    Ok(StanceResult { trajectory })
+    guard(|| {
+        let params = one_params(params)?;
+        let td = state4("touchdown_state", touchdown_state)?;
+        let opts = options(rtol, atol, t_max);
+        let trajectory = run(py, None, || core::stance(&params, &td, &opts))?;
+        Ok(StanceResult { trajectory })
+    })
 }
 
 #[pyfunction]
@@ -164,25 +170,29 @@ fn stance_batch<'py>(
     rtol: f64,
     atol: f64,
     t_max: f64,
-    threads: Option<usize>,
+    threads: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>)> {
-    let params = params_list(params)?;
-    let states = rows4("touchdown_states", touchdown_states)?;
-    let opts = options(rtol, atol, t_max);
-    let ends = run(py, threads, || core::stance_batch(&params, &states, &opts))?;
-    let n = ends.len();
-    let liftoff = ends
-        .iter()
-        .flat_map(|e| e.map_or([f64::NAN; 4], |e| e.liftoff))
-        .collect();
-    let durations = ends
-        .iter()
-        .map(|e| e.map_or(f64::NAN, |e| e.duration))
-        .collect();
-    Ok((
-        to_numpy(py, &[n, 4], liftoff),
-        to_numpy(py, &[n], durations),
-    ))
+    guard(|| {
+        let params = params_list(params)?;
+        let states = rows4("touchdown_states", touchdown_states)?;
+        let opts = options(rtol, atol, t_max);
+        let ends = run_interruptible(py, self::threads(threads)?, |interrupt| {
+            core::stance_batch(&params, &states, &opts, interrupt)
+        })?;
+        let n = ends.len();
+        let liftoff = ends
+            .iter()
+            .flat_map(|e| e.map_or([f64::NAN; 4], |e| e.liftoff))
+            .collect();
+        let durations = ends
+            .iter()
+            .map(|e| e.map_or(f64::NAN, |e| e.duration))
+            .collect();
+        Ok((
+            to_numpy(py, &[n, 4], liftoff),
+            to_numpy(py, &[n], durations),
+        ))
+    })
 }
 
 #[pyfunction]
@@ -191,19 +201,21 @@ fn energy<'py>(
     params: &Bound<'_, PyAny>,
     states: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let params = one_params(params)?;
-    let single = crate::convert::floats("states", states)?.shape.len() == 1;
-    let rows = if single {
-        vec![state4("states", states)?]
-    } else {
-        rows4("states", states)?
-    };
-    let energies = core::energies(&params, &rows).map_err(value_error)?;
-    if single {
-        Ok(energies[0].into_pyobject(py)?.into_any())
-    } else {
-        Ok(to_numpy(py, &[energies.len()], energies).into_any())
-    }
+    guard(|| {
+        let params = one_params(params)?;
+        let single = crate::convert::floats("states", states)?.shape.len() == 1;
+        let rows = if single {
+            vec![state4("states", states)?]
+        } else {
+            rows4("states", states)?
+        };
+        let energies = core::energies(&params, &rows).map_err(value_error)?;
+        if single {
+            Ok(energies[0].into_pyobject(py)?.into_any())
+        } else {
+            Ok(to_numpy(py, &[energies.len()], energies).into_any())
+        }
+    })
 }
 
 /// A sampled stance + flight reference in the frame of the stance foot.
@@ -292,10 +304,12 @@ impl HopReference {
     /// The row `[t, x, xdot, xddot, z, zdot, zddot]` at time `t` (s since
     /// touchdown), interpolated linearly and held after the last sample.
     fn at<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        if !t.is_finite() {
-            return Err(PyValueError::new_err(format!("t must be finite, got {t}")));
-        }
-        Ok(to_numpy(py, &[7], self.0.at(t).to_vec()))
+        guard(|| {
+            if !t.is_finite() {
+                return Err(PyValueError::new_err(format!("t must be finite, got {t}")));
+            }
+            Ok(to_numpy(py, &[7], self.0.at(t).to_vec()))
+        })
     }
     fn __len__(&self) -> usize {
         self.0.samples.len()
@@ -325,14 +339,16 @@ fn hop_reference(
     atol: f64,
     t_max: f64,
 ) -> PyResult<HopReference> {
-    let params = one_params(params)?;
-    let td = state4("touchdown_state", touchdown_state)?;
-    let end = touchdown_angle.map_or(FlightEnd::TouchdownHeight, FlightEnd::TouchdownAngle);
-    let opts = options(rtol, atol, t_max);
-    run(py, None, || {
-        core::hop_reference(&params, &td, dt, end, &opts)
+    guard(|| {
+        let params = one_params(params)?;
+        let td = state4("touchdown_state", touchdown_state)?;
+        let end = touchdown_angle.map_or(FlightEnd::TouchdownHeight, FlightEnd::TouchdownAngle);
+        let opts = options(rtol, atol, t_max);
+        run(py, None, || {
+            core::hop_reference(&params, &td, dt, end, &opts)
+        })
+        .map(HopReference)
     })
-    .map(HopReference)
 }
 
 #[pyfunction]
@@ -347,16 +363,18 @@ fn hop_reference_batch(
     rtol: f64,
     atol: f64,
     t_max: f64,
-    threads: Option<usize>,
+    threads: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Vec<HopReference>> {
-    let params = params_list(params)?;
-    let states = rows4("touchdown_states", touchdown_states)?;
-    let end = touchdown_angle.map_or(FlightEnd::TouchdownHeight, FlightEnd::TouchdownAngle);
-    let opts = options(rtol, atol, t_max);
-    let references = run(py, threads, || {
-        core::hop_reference_batch(&params, &states, dt, end, &opts)
-    })?;
-    Ok(references.into_iter().map(HopReference).collect())
+    guard(|| {
+        let params = params_list(params)?;
+        let states = rows4("touchdown_states", touchdown_states)?;
+        let end = touchdown_angle.map_or(FlightEnd::TouchdownHeight, FlightEnd::TouchdownAngle);
+        let opts = options(rtol, atol, t_max);
+        let references = run_interruptible(py, self::threads(threads)?, |interrupt| {
+            core::hop_reference_batch(&params, &states, dt, end, &opts, interrupt)
+        })?;
+        Ok(references.into_iter().map(HopReference).collect())
+    })
 }
 
 #[pyfunction]
@@ -370,16 +388,18 @@ fn return_map(
     rtol: f64,
     atol: f64,
 ) -> PyResult<(f64, f64)> {
-    let params = one_params(params)?;
-    let apex = Apex {
-        speed,
-        height: apex_height,
-    };
-    let opts = StanceOptions::with_tolerances(rtol, atol);
-    let next = run(py, None, || {
-        core::return_map(&params, &apex, touchdown_angle, &opts)
-    })?;
-    Ok(next.map_or((f64::NAN, f64::NAN), |a| (a.speed, a.height)))
+    guard(|| {
+        let params = one_params(params)?;
+        let apex = Apex {
+            speed,
+            height: apex_height,
+        };
+        let opts = StanceOptions::with_tolerances(rtol, atol);
+        let next = run(py, None, || {
+            core::return_map(&params, &apex, touchdown_angle, &opts)
+        })?;
+        Ok(next.map_or((f64::NAN, f64::NAN), |a| (a.speed, a.height)))
+    })
 }
 
 #[pyfunction]
@@ -393,34 +413,36 @@ fn return_map_batch<'py>(
     touchdown_angles: &Bound<'py, PyAny>,
     rtol: f64,
     atol: f64,
-    threads: Option<usize>,
+    threads: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>)> {
-    let params = params_list(params)?;
-    let speeds = vector("speeds", speeds, None)?;
-    let heights = vector("apex_heights", apex_heights, Some(speeds.len()))?;
-    let angles = vector("touchdown_angles", touchdown_angles, Some(speeds.len()))?;
-    let apexes: Vec<Apex> = speeds
-        .iter()
-        .zip(&heights)
-        .map(|(&speed, &height)| Apex { speed, height })
-        .collect();
-    let opts = StanceOptions::with_tolerances(rtol, atol);
-    let next = run(py, threads, || {
-        core::return_map_batch(&params, &apexes, &angles, &opts)
-    })?;
-    let n = next.len();
-    let next_speeds = next
-        .iter()
-        .map(|a| a.map_or(f64::NAN, |a| a.speed))
-        .collect();
-    let next_heights = next
-        .iter()
-        .map(|a| a.map_or(f64::NAN, |a| a.height))
-        .collect();
-    Ok((
-        to_numpy(py, &[n], next_speeds),
-        to_numpy(py, &[n], next_heights),
-    ))
+    guard(|| {
+        let params = params_list(params)?;
+        let speeds = vector("speeds", speeds, None)?;
+        let heights = vector("apex_heights", apex_heights, Some(speeds.len()))?;
+        let angles = vector("touchdown_angles", touchdown_angles, Some(speeds.len()))?;
+        let apexes: Vec<Apex> = speeds
+            .iter()
+            .zip(&heights)
+            .map(|(&speed, &height)| Apex { speed, height })
+            .collect();
+        let opts = StanceOptions::with_tolerances(rtol, atol);
+        let next = run_interruptible(py, self::threads(threads)?, |interrupt| {
+            core::return_map_batch(&params, &apexes, &angles, &opts, interrupt)
+        })?;
+        let n = next.len();
+        let next_speeds = next
+            .iter()
+            .map(|a| a.map_or(f64::NAN, |a| a.speed))
+            .collect();
+        let next_heights = next
+            .iter()
+            .map(|a| a.map_or(f64::NAN, |a| a.height))
+            .collect();
+        Ok((
+            to_numpy(py, &[n], next_speeds),
+            to_numpy(py, &[n], next_heights),
+        ))
+    })
 }
 
 #[pyfunction]
@@ -433,12 +455,14 @@ fn fixed_points<'py>(
     rtol: f64,
     atol: f64,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let params = one_params(params)?;
-    let opts = StanceOptions::with_tolerances(rtol, atol);
-    let angles = run(py, None, || {
-        core::fixed_points(&params, speed, apex_height, &opts)
-    })?;
-    Ok(to_numpy(py, &[angles.len()], angles))
+    guard(|| {
+        let params = one_params(params)?;
+        let opts = StanceOptions::with_tolerances(rtol, atol);
+        let angles = run_interruptible(py, None, |interrupt| {
+            core::fixed_points(&params, speed, apex_height, &opts, interrupt)
+        })?;
+        Ok(to_numpy(py, &[angles.len()], angles))
+    })
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

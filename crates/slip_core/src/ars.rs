@@ -193,7 +193,13 @@ impl RunningStats {
 
     /// Replaces the state by a candidate that is finite, else an error
     /// naming the input `name` that made it overflow.
-    fn commit(&mut self, name: &'static str, count: u64, mean: Vec<f64>, m2: Vec<f64>) -> Result<()> {
+    fn commit(
+        &mut self,
+        name: &'static str,
+        count: u64,
+        mean: Vec<f64>,
+        m2: Vec<f64>,
+    ) -> Result<()> {
         if !mean.iter().chain(&m2).all(|v| v.is_finite()) {
             return Err(MelpError::Invalid {
                 name,
@@ -453,11 +459,7 @@ impl Ars {
             reward_std,
             step_norm: step.iter().map(|s| s * s).sum::<f64>().sqrt(),
         };
-        let summary = [
-            report.mean_return,
-            report.reward_std,
-            report.step_norm,
-        ];
+        let summary = [report.mean_return, report.reward_std, report.step_norm];
         if !summary.iter().all(|v| v.is_finite()) {
             return Err(MelpError::Invalid {
                 name: "returns",
@@ -711,7 +713,10 @@ mod tests {
             ..config(ArsVersion::V1)
         };
         let message = Ars::new(policy(), many).unwrap_err().to_string();
-        assert!(message.contains("n_directions") && message.contains("100000"), "{message}");
+        assert!(
+            message.contains("n_directions") && message.contains("100000"),
+            "{message}"
+        );
         let wide = ArsConfig {
             n_directions: MAX_ASK_VALUES / 16 + 1,
             top_directions: 1,
@@ -729,7 +734,9 @@ mod tests {
         let mut document: serde_json::Value = serde_json::from_str(&ars.to_json()).unwrap();
         document["stats"]["count"] = 2.into();
         document["stats"]["m2"][1] = (-1.0).into();
-        let message = Ars::from_json(&document.to_string()).unwrap_err().to_string();
+        let message = Ars::from_json(&document.to_string())
+            .unwrap_err()
+            .to_string();
         assert!(message.contains("stats"), "{message}");
     }
 

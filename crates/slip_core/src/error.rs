@@ -153,7 +153,10 @@ mod tests {
         assert!(at_most("dt", "samples", 10.0, 10).is_ok());
         let error = at_most("dt", "samples", 5e12, 1_000_000).unwrap_err();
         let message = error.to_string();
-        assert!(message.contains("dt") && message.contains("1000000"), "{message}");
+        assert!(
+            message.contains("dt") && message.contains("1000000"),
+            "{message}"
+        );
         assert!(at_most("dt", "samples", f64::NAN, 10).is_err());
         assert!(at_most("dt", "samples", f64::INFINITY, 10).is_err());
     }
