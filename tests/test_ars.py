@@ -452,3 +452,74 @@ def test_running_stats_reject_bad_observations(rows):
 def test_running_stats_of_different_dimensions_do_not_merge():
     with pytest.raises(ValueError):
         RunningStats(3).merge(RunningStats(4))
+
+
+def run_a_few_iterations(ars: ARS, iterations: int = 3) -> None:
+    for _ in range(iterations):
+        ars.tell(objective(ars.ask()), np.arange(8.0).reshape(2, 4))
+
+
+def test_huge_observations_are_rejected_before_they_enter_the_state(tmp_path):
+    """The issue's case: observations of ±1e308 used to poison the statistics
+    (every later call panicked) and save replaced a good checkpoint with one
+    that could not be loaded."""
+    ars = new_ars(version="v2")
+    run_a_few_iterations(ars)
+    checkpoint = tmp_path / "ars.json"
+    ars.save(checkpoint)
+    before = ars.to_json()
+    huge = np.array([[1e308, -1e308, 1e308, -1e308], [-1e308, 1e308, -1e308, 1e308]])
+    with pytest.raises(ValueError, match="observation"):
+        ars.tell(objective(ars.ask()), huge)
+    assert ars.to_json() == before
+    run_a_few_iterations(ars)
+    ars.save(checkpoint)
+    assert ARS.load(checkpoint) == ars
+
+
+def test_returns_whose_statistics_overflow_are_rejected_and_change_nothing():
+    ars = new_ars()
+    before = ars.to_json()
+    returns = np.zeros(12)
+    returns[0], returns[6] = 1e308, -1e308
+    with pytest.raises(ValueError, match="returns"):
+        ars.tell(returns)
+    assert ars.to_json() == before and ars.iteration == 0
+
+
+def test_a_failed_push_of_a_batch_adds_no_row():
+    stats = RunningStats(2)
+    with pytest.raises(ValueError, match="observation"):
+        stats.push([[1.0, 2.0], [1e308, -1e308], [-1e308, 1e308]])
+    assert stats.count == 0
+    stats.push([1e308, 0.0])
+    with pytest.raises(ValueError, match="observation"):
+        stats.push([-1e308, 0.0])
+    assert stats.count == 1 and np.all(np.isfinite(stats.variance))
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"n_directions": -1}, "n_directions"),
+        ({"n_directions": 10**9}, "n_directions"),
+        ({"n_directions": 2**64}, "n_directions"),
+        ({"n_directions": 50_000}, "n_directions"),  # 2 N n_act n_obs > 2**24
+        ({"top_directions": -3}, "top_directions"),
+        ({"seed": -1}, "seed"),
+        ({"seed": 2**64}, "seed"),
+        ({"unnormalized": [-1]}, "unnormalized"),
+        ({"step_size": 10**400}, "step_size"),
+    ],
+)
+def test_integers_and_sizes_out_of_range_are_value_errors_naming_them(kwargs, name):
+    with pytest.raises(ValueError) as raised:
+        new_ars(**kwargs)
+    text = " ".join([str(raised.value), *getattr(raised.value, "__notes__", [])])
+    assert name in text
+
+
+@pytest.mark.parametrize("dim", [-1, 2**20 + 1, 10**30])
+def test_running_stats_dimension_is_bounded(dim):
+    with pytest.raises(ValueError, match="dim"):
+        RunningStats(dim)

@@ -420,3 +420,28 @@ def test_loading_a_corrupt_file_is_a_value_error(tmp_path, text, named):
 def test_act_batch_rejects_mismatched_shapes_and_bad_values(weights, observations, kwargs, name):
     with pytest.raises(ValueError, match=name):
         act_batch(weights, observations, **kwargs)
+
+
+def test_actions_that_overflow_are_value_errors_not_infinities():
+    policy = SparseLinearPolicy(np.full((2, 3), 1e300))
+    with pytest.raises(ValueError, match="observation"):
+        policy.act([1e300, 1e300, 1e300])
+    policy.set_normalization(np.zeros(3), np.full(3, 1e-300))
+    with pytest.raises(ValueError, match="observation"):
+        policy.act([1e10, 0.0, 0.0])
+    with pytest.raises(ValueError, match="observations"):
+        act_batch(np.full((1, 2, 3), 1e300), np.full((1, 3), 1e300))
+
+
+def test_a_failed_update_changes_nothing():
+    policy = SparseLinearPolicy(np.full((2, 3), 1e308))
+    before = policy.to_json()
+    with pytest.raises(ValueError, match="delta"):
+        policy.add_to_parameters(np.full(6, 1e308))
+    assert policy.to_json() == before
+
+
+@pytest.mark.parametrize("mask", [np.full((2, 3), math.nan), np.full((2, 3), 0.5)])
+def test_a_mask_of_other_than_booleans_is_rejected(mask):
+    with pytest.raises(ValueError, match="mask"):
+        SparseLinearPolicy(np.zeros((2, 3)), mask)

@@ -13,6 +13,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -843,3 +844,58 @@ def test_return_map_names_a_non_finite_speed_or_apex_height():
         return_map(HOPPER, math.nan, 1.05, -0.1)
     with pytest.raises(ValueError, match="apex_height"):
         return_map(HOPPER, 1.0, math.nan, -0.1)
+
+
+def test_the_issue_example_of_a_tiny_dt_is_a_value_error_naming_dt_and_the_bound():
+    with pytest.raises(ValueError, match=r"dt.*1000000"):
+        hop_reference(HOPPER, [-0.199, 1.0, 0.9798, -0.5], dt=1e-12)
+
+
+def test_a_stance_that_never_lifts_off_ends_quickly_whatever_t_max():
+    """At rest below its rest length the mass bounces on its spring forever:
+    the step bound ends it, as no_liftoff, well within a second."""
+    start = time.perf_counter()
+    result = stance(HOPPER, [0.0, 0.0, 0.99, 0.0], t_max=1e300)
+    assert result.failure == "no_liftoff"
+    assert time.perf_counter() - start < 1.0
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda: energy(HOPPER, [0.0, 1e200, 0.5, 0.0]), "states"),
+        (lambda: stance_batch(HOPPER, [[-0.2, 1.0, 0.97, -0.5]], threads=-1), "threads"),
+        (lambda: stance_batch(HOPPER, [[-0.2, 1.0, 0.97, -0.5]], threads=10**30), "threads"),
+        (lambda: hop_reference(HOPPER, [-0.2, 1.0, 0.97, -0.5], dt=10**400), "dt"),
+        (lambda: SlipParams(1e-300, 1.0, 1e300), "stiffness"),
+    ],
+)
+def test_overflows_and_out_of_range_integers_are_value_errors_naming_the_argument(call, name):
+    with pytest.raises(ValueError) as raised:
+        call()
+    text = " ".join([str(raised.value), *getattr(raised.value, "__notes__", [])])
+    assert name in text
+
+
+CTRL_C_SCRIPT = """
+import os, signal, threading, time
+import numpy as np
+from melp.slip import SlipParams, stance_batch
+params = SlipParams(47.9, 1.0, 12000.0)
+resting = np.tile([0.0, 0.0, 0.99, 0.0], (1000, 1))   # 1000 stances of ~0.1 s each
+threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT)).start()
+start = time.perf_counter()
+try:
+    stance_batch(params, resting, t_max=1e300, threads=1)
+    print("not interrupted")
+except KeyboardInterrupt:
+    print(f"interrupted after {time.perf_counter() - start:.2f} s")
+"""
+
+
+def test_a_long_batch_stops_on_ctrl_c():
+    child = subprocess.run(
+        [sys.executable, "-c", CTRL_C_SCRIPT], capture_output=True, text=True, timeout=120
+    )
+    assert "interrupted after" in child.stdout, child.stdout + child.stderr
+    assert float(child.stdout.split()[2]) < 2.0, child.stdout

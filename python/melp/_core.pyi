@@ -1,4 +1,12 @@
-"""Type stubs of the Rust extension ``melp._core`` (see melp.slip, melp.policy, melp.ars)."""
+"""Type stubs of the Rust extension ``melp._core`` (see melp.slip, melp.policy, melp.ars).
+
+Every function and method raises ``ValueError`` naming the argument for bad
+input (non-finite or out-of-range values, wrong shapes, dtypes or types,
+integers out of range, sizes above their bounds); a Rust panic, a bug,
+is a ``ValueError`` too ("internal error in melp._core"), never a
+``PanicException``. The batch functions and ``fixed_points`` stop on Ctrl-C
+(``KeyboardInterrupt``).
+"""
 
 from collections.abc import Sequence
 from os import PathLike
@@ -86,7 +94,9 @@ def stance(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     t_max: float = 5.0,
-) -> StanceResult: ...
+) -> StanceResult:
+    """Failure "no_liftoff" after t_max (s) or 50,000 solver steps (< 0.1 s)."""
+
 def stance_batch(
     params: SlipParams | Sequence[SlipParams],
     touchdown_states: ArrayLike,
@@ -109,7 +119,9 @@ def hop_reference(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     t_max: float = 5.0,
-) -> HopReference: ...
+) -> HopReference:
+    """At most 1,000,000 samples (stance and flight at dt), else ValueError naming dt."""
+
 def hop_reference_batch(
     params: SlipParams | Sequence[SlipParams],
     touchdown_states: ArrayLike,
@@ -120,7 +132,8 @@ def hop_reference_batch(
     t_max: float = 5.0,
     threads: int | None = None,
 ) -> list[HopReference]:
-    """hop_reference for each row of touchdown_states (B, 4), in parallel."""
+    """hop_reference for each row of touchdown_states (B, 4), in parallel;
+    at most 10,000,000 samples in all."""
 
 def return_map(
     params: SlipParams,
@@ -202,8 +215,10 @@ def act_batch(
 # ----------------------------------------------------------------- melp.ars
 
 class RunningStats:
-    def __init__(self, dim: int) -> None: ...
-    def push(self, observations: ArrayLike) -> None: ...
+    def __init__(self, dim: int) -> None:
+        """0 <= dim <= 2**20 components."""
+    def push(self, observations: ArrayLike) -> None:
+        """(dim,) or (n, dim); on error (including statistics overflowing f64) nothing is added."""
     def merge(self, other: RunningStats) -> None: ...
     @property
     def count(self) -> int: ...
@@ -223,14 +238,18 @@ class ARS:
         version: str = "v2",
         seed: int = 0,
         unnormalized: Sequence[str | int] = (),
-    ) -> None: ...
+    ) -> None:
+        """1 <= n_directions <= 100,000 and 2 n_directions n_actions n_observations <= 2**24;
+        1 <= top_directions <= n_directions; 0 <= seed < 2**64."""
     def ask(self) -> FloatArray:
         """(2N, n_actions, n_observations): W + noise δ_k, then W − noise δ_k."""
     @property
     def normalization(self) -> tuple[FloatArray, FloatArray]: ...
     def tell(
         self, returns: ArrayLike, observations: RunningStats | ArrayLike | None = None
-    ) -> dict[str, Any]: ...
+    ) -> dict[str, Any]:
+        """Validates first: on error (including a mean, std, step or statistics that overflow
+        f64) the state is unchanged."""
     @property
     def policy(self) -> SparseLinearPolicy: ...
     @property
@@ -239,7 +258,8 @@ class ARS:
     def stats(self) -> RunningStats: ...
     @property
     def config(self) -> dict[str, Any]: ...
-    def save(self, path: str | PathLike[str]) -> None: ...
+    def save(self, path: str | PathLike[str]) -> None:
+        """Atomic; refuses a state that would not load back, so a good file is never replaced."""
     @staticmethod
     def load(path: str | PathLike[str]) -> ARS: ...
     def to_json(self) -> str: ...

@@ -25,6 +25,14 @@ Rules that matter:
 * Randomness is counter-based, keyed by ``(seed, iteration, direction)``:
   the same seed gives the same bits whatever the thread count or evaluation
   order, and ``save``/``load`` (atomic JSON) resume a run exactly.
+* A call that fails changes nothing: ``tell`` validates the returns, the
+  observations, the statistics they lead to and the update before any of
+  it enters the state (values whose mean, variance or step overflow float64
+  are rejected), so the state stays finite and ``save`` never replaces a
+  good checkpoint with one that does not load (it refuses to).
+* Bounds: ``1 <= n_directions <= 100_000``, ``2 n_directions n_actions
+  n_observations <= 2**24`` numbers per ``ask``, ``RunningStats(dim)`` with
+  ``dim <= 2**20``; beyond, ``ValueError`` naming the argument.
 """
 
 from melp._core import ARS, RunningStats

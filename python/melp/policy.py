@@ -19,7 +19,10 @@ Rules that matter:
   ``action_names``, ``weights`` (rows), ``mask`` (rows of booleans),
   ``observation_mean``, ``observation_std``. Numbers round-trip bit for bit;
   ``save`` writes atomically (temporary file, fsync, rename).
-* Wrong shapes and non-finite values raise ``ValueError`` naming the argument.
+* Wrong shapes and non-finite values raise ``ValueError`` naming the argument,
+  and so does an action that overflows float64 (huge weights or observations,
+  a tiny ``std``): ``act`` and ``act_batch`` never return inf or NaN. A failed
+  ``add_to_parameters``/``set_weights``/``set_normalization`` changes nothing.
 """
 
 from pathlib import Path

@@ -27,8 +27,14 @@ Frames and conventions:
 * Bad input (non-positive or non-finite parameters, NaN states, wrong
   shapes, a touchdown with the COM at or below the foot or the leg longer
   than its rest length, ``dt <= 0``, ``rtol <= 0``) raises ``ValueError``.
-* Batch functions run on all cores (``threads=`` to choose) and give the
-  same bits as a serial loop, whatever the thread count.
+* Batch functions run on all cores (``threads=``, 1 to 1024, to choose) and
+  give the same bits as a serial loop, whatever the thread count.
+* Work and memory are bounded: a stance takes at most 50,000 solver steps
+  (under 0.1 s; then ``failure == "no_liftoff"``), a hop reference holds at
+  most 1,000,000 samples and a ``hop_reference_batch`` 10,000,000 in all
+  (beyond, ``ValueError`` naming ``dt``). The batch functions and
+  ``fixed_points`` stop on Ctrl-C. A result beyond the range of float64 (an
+  energy or apex above 1.8e308) is a ``ValueError``, never an inf or a NaN.
 """
 
 from melp._core import (

@@ -1,6 +1,6 @@
 //! Bindings of `slip_core::ars`.
 
-use crate::convert::{count, guard, integer, matrix, to_numpy, value_error, vector};
+use crate::convert::{count, guard, integer, matrix, real, to_numpy, value_error, vector};
 use crate::policy::SparseLinearPolicy;
 use numpy::PyArrayDyn;
 use pyo3::exceptions::PyValueError;
@@ -113,8 +113,8 @@ impl ARS {
         policy: &SparseLinearPolicy,
         n_directions: Option<&Bound<'_, PyAny>>,
         top_directions: Option<&Bound<'_, PyAny>>,
-        step_size: f64,
-        noise: f64,
+        #[pyo3(from_py_with = real)] step_size: f64,
+        #[pyo3(from_py_with = real)] noise: f64,
         version: &str,
         seed: Option<&Bound<'_, PyAny>>,
         unnormalized: Vec<Bound<'_, PyAny>>,

@@ -141,6 +141,30 @@ pub fn run_interruptible<T: Send>(
     })
 }
 
+/// A float argument (`#[pyo3(from_py_with = real)]`): what `float(obj)`
+/// gives, except that an integer beyond the range of `f64` is a `ValueError`
+/// rather than an `OverflowError` (pyo3 notes which argument).
+pub fn real(obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+    obj.extract::<f64>().map_err(|error| {
+        if error.is_instance_of::<pyo3::exceptions::PyOverflowError>(obj.py()) {
+            PyValueError::new_err(format!(
+                "expected a finite number, got an integer beyond the range of f64 ({error})"
+            ))
+        } else {
+            error
+        }
+    })
+}
+
+/// An optional float argument (`None` or [`real`]).
+pub fn optional_real(obj: &Bound<'_, PyAny>) -> PyResult<Option<f64>> {
+    if obj.is_none() {
+        Ok(None)
+    } else {
+        real(obj).map(Some)
+    }
+}
+
 /// An integer argument in `[min, max]`: a Python `int` (or anything with
 /// `__index__`, such as a numpy integer; not a bool). Out of range is a
 /// `ValueError` naming `name` and the range; not an integer, too.

@@ -213,7 +213,7 @@ impl SparseLinearPolicy {
             let file = serde_json_from_str(text)?;
             core::SparseLinearPolicy::from_file(file)
                 .map(Self)
-                .map_err(value_error)
+                .map_err(|e| PyValueError::new_err(format!("policy file: {e}")))
         })
     }
 

@@ -1,7 +1,8 @@
 //! Bindings of `slip_core::slip`.
 
 use crate::convert::{
-    guard, rows4, run, run_interruptible, threads, to_numpy, value_error, vector,
+    guard, optional_real, real, rows4, run, run_interruptible, threads, to_numpy, value_error,
+    vector,
 };
 use numpy::PyArrayDyn;
 use pyo3::exceptions::PyValueError;
@@ -19,7 +20,12 @@ pub struct SlipParams(pub core::SlipParams);
 impl SlipParams {
     #[new]
     #[pyo3(signature = (mass, leg_length, stiffness, gravity = 9.81))]
-    fn new(mass: f64, leg_length: f64, stiffness: f64, gravity: f64) -> PyResult<Self> {
+    fn new(
+        #[pyo3(from_py_with = real)] mass: f64,
+        #[pyo3(from_py_with = real)] leg_length: f64,
+        #[pyo3(from_py_with = real)] stiffness: f64,
+        #[pyo3(from_py_with = real)] gravity: f64,
+    ) -> PyResult<Self> {
         guard(|| {
             core::SlipParams::new(mass, leg_length, stiffness, gravity)
                 .map(Self)
@@ -147,9 +153,9 @@ fn stance(
     py: Python<'_>,
     params: &Bound<'_, PyAny>,
     touchdown_state: &Bound<'_, PyAny>,
-    rtol: f64,
-    atol: f64,
-    t_max: f64,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
+    #[pyo3(from_py_with = real)] t_max: f64,
 ) -> PyResult<StanceResult> {
     guard(|| {
         let params = one_params(params)?;
@@ -167,9 +173,9 @@ fn stance_batch<'py>(
     py: Python<'py>,
     params: &Bound<'py, PyAny>,
     touchdown_states: &Bound<'py, PyAny>,
-    rtol: f64,
-    atol: f64,
-    t_max: f64,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
+    #[pyo3(from_py_with = real)] t_max: f64,
     threads: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>)> {
     guard(|| {
@@ -303,7 +309,11 @@ impl HopReference {
     }
     /// The row `[t, x, xdot, xddot, z, zdot, zddot]` at time `t` (s since
     /// touchdown), interpolated linearly and held after the last sample.
-    fn at<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    fn at<'py>(
+        &self,
+        py: Python<'py>,
+        #[pyo3(from_py_with = real)] t: f64,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         guard(|| {
             if !t.is_finite() {
                 return Err(PyValueError::new_err(format!("t must be finite, got {t}")));
@@ -333,11 +343,11 @@ fn hop_reference(
     py: Python<'_>,
     params: &Bound<'_, PyAny>,
     touchdown_state: &Bound<'_, PyAny>,
-    dt: f64,
-    touchdown_angle: Option<f64>,
-    rtol: f64,
-    atol: f64,
-    t_max: f64,
+    #[pyo3(from_py_with = real)] dt: f64,
+    #[pyo3(from_py_with = optional_real)] touchdown_angle: Option<f64>,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
+    #[pyo3(from_py_with = real)] t_max: f64,
 ) -> PyResult<HopReference> {
     guard(|| {
         let params = one_params(params)?;
@@ -358,11 +368,11 @@ fn hop_reference_batch(
     py: Python<'_>,
     params: &Bound<'_, PyAny>,
     touchdown_states: &Bound<'_, PyAny>,
-    dt: f64,
-    touchdown_angle: Option<f64>,
-    rtol: f64,
-    atol: f64,
-    t_max: f64,
+    #[pyo3(from_py_with = real)] dt: f64,
+    #[pyo3(from_py_with = optional_real)] touchdown_angle: Option<f64>,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
+    #[pyo3(from_py_with = real)] t_max: f64,
     threads: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Vec<HopReference>> {
     guard(|| {
@@ -382,11 +392,11 @@ fn hop_reference_batch(
 fn return_map(
     py: Python<'_>,
     params: &Bound<'_, PyAny>,
-    speed: f64,
-    apex_height: f64,
-    touchdown_angle: f64,
-    rtol: f64,
-    atol: f64,
+    #[pyo3(from_py_with = real)] speed: f64,
+    #[pyo3(from_py_with = real)] apex_height: f64,
+    #[pyo3(from_py_with = real)] touchdown_angle: f64,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
 ) -> PyResult<(f64, f64)> {
     guard(|| {
         let params = one_params(params)?;
@@ -411,8 +421,8 @@ fn return_map_batch<'py>(
     speeds: &Bound<'py, PyAny>,
     apex_heights: &Bound<'py, PyAny>,
     touchdown_angles: &Bound<'py, PyAny>,
-    rtol: f64,
-    atol: f64,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
     threads: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>)> {
     guard(|| {
@@ -450,10 +460,10 @@ fn return_map_batch<'py>(
 fn fixed_points<'py>(
     py: Python<'py>,
     params: &Bound<'_, PyAny>,
-    speed: f64,
-    apex_height: f64,
-    rtol: f64,
-    atol: f64,
+    #[pyo3(from_py_with = real)] speed: f64,
+    #[pyo3(from_py_with = real)] apex_height: f64,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     guard(|| {
         let params = one_params(params)?;

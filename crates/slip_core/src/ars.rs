@@ -505,7 +505,7 @@ impl Ars {
             name: "ARS state",
             message: e.to_string(),
         })?;
-        Self::from_file(file)
+        Self::from_file(file).map_err(|e| rename(e, "ARS state"))
     }
 
     fn from_file(file: ArsFile) -> Result<Self> {
@@ -547,7 +547,7 @@ impl Ars {
     /// Restores a state written by [`Self::save`]; it continues bit for bit.
     pub fn load(path: &Path) -> Result<Self> {
         let text = io::read(path)?;
-        Self::from_file(io::parse(path, &text)?)
+        Self::from_file(io::parse(path, &text)?).map_err(|e| io::invalid(path, e))
     }
 }
 

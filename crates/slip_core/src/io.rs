@@ -42,3 +42,9 @@ pub fn read(path: &Path) -> Result<String> {
 pub fn parse<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T> {
     serde_json::from_str(text).map_err(|e| io_error(path, e))
 }
+
+/// The error of a file that parsed but holds an invalid state: the path,
+/// then what is wrong.
+pub fn invalid(path: &Path, error: MelpError) -> MelpError {
+    io_error(path, error)
+}

@@ -320,7 +320,7 @@ impl SparseLinearPolicy {
     /// Reads a policy written by [`Self::save`].
     pub fn load(path: &Path) -> Result<Self> {
         let text = io::read(path)?;
-        Self::from_file(io::parse(path, &text)?)
+        Self::from_file(io::parse(path, &text)?).map_err(|e| io::invalid(path, e))
     }
 }
 

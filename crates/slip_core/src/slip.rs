@@ -42,8 +42,8 @@ pub type CartesianState = [f64; 4];
 /// Accepted solver steps one stance may take, the default and the largest
 /// [`StanceOptions::max_steps`] (a stance that never lifts off, such as a
 /// hopper at rest on its spring, ends as [`Failure::NoLiftoff`] here even
-/// before `t_max`): about 0.2 s of work.
-pub const MAX_STANCE_STEPS: usize = 200_000;
+/// before `t_max`): under 0.1 s of work.
+pub const MAX_STANCE_STEPS: usize = 50_000;
 
 /// Rows one [`HopReference`] may hold (`touchdown_time / dt + 1`, and
 /// `t_max / dt` while the stance lasts): 56 MB.
@@ -671,7 +671,7 @@ pub fn hop_reference(
             name: "dt",
             message: format!(
                 "the stance needs more than MAX_REFERENCE_SAMPLES = {MAX_REFERENCE_SAMPLES} \
-                 samples at dt = {dt}; raise dt or lower t_max"
+                 samples at dt = {dt:e}; raise dt or lower t_max"
             ),
         });
     }
@@ -1070,7 +1070,18 @@ pub fn return_map_batch(
     }
     let param = broadcast(params, apexes.len())?;
     for (i, (apex, angle)) in apexes.iter().zip(touchdown_angles).enumerate() {
-        validate_return_map_inputs(apex, *angle).map_err(|e| in_row(i, e))?;
+        validate_return_map_inputs(apex, *angle).map_err(|e| {
+            // The batch's arguments are the plural of the single one's.
+            let name = match e.name() {
+                Some("speed") => "speeds",
+                Some("apex_height") => "apex_heights",
+                _ => "touchdown_angles",
+            };
+            MelpError::Invalid {
+                name,
+                message: format!("row {i}: {e}"),
+            }
+        })?;
     }
     apexes
         .par_iter()
