@@ -351,9 +351,10 @@ def ars_from_json(case: dict[str, Any]) -> Any:
         document = json.loads(text)
     except json.JSONDecodeError:
         document = None
-    if isinstance(document, dict) and case["nested"] is not None:
-        section, key, value = case["nested"]
-        document.setdefault(section, {})[key] = value
+    nested = case["nested"]
+    if isinstance(document, dict) and nested and isinstance(document.get(nested[0]), dict):
+        section, key, value = nested
+        document[section][key] = value
         text = json.dumps(document).replace("1e+400", "1e400")
     restored = ars.ARS.from_json(text)
     if not finite(restored.ask()):
@@ -394,6 +395,7 @@ TARGETS = [
         ),
         lambda case: slip.stance_batch(**case),
         check_stance_batch,
+        interruptible=True,
     ),
     Target(
         "slip.energy",
@@ -438,6 +440,7 @@ TARGETS = [
         ),
         lambda case: slip.hop_reference_batch(**case),
         check_reference,
+        interruptible=True,
     ),
     Target(
         "slip.HopReference.at",
@@ -472,6 +475,7 @@ TARGETS = [
         ),
         lambda case: slip.return_map_batch(**case),
         check_apex,
+        interruptible=True,
     ),
     Target(
         "slip.fixed_points",
@@ -485,6 +489,7 @@ TARGETS = [
         ),
         lambda case: slip.fixed_points(**case),
         check_finite,
+        interruptible=True,
     ),
     Target(
         "policy.SparseLinearPolicy",

@@ -29,7 +29,8 @@ Rules that matter:
   (``PanicException`` reached Python), ``unnamed_error`` (a ValueError or
   TypeError that names no argument), ``other_error`` (any other exception),
   ``silent_non_finite`` (``check`` failed), ``slow`` (one call took more
-  than :data:`SLOW_CALL_S`), and, for the whole process, ``abort`` (killed
+  than :data:`SLOW_CALL_S` and cannot be interrupted: a target marked
+  ``interruptible`` stops on Ctrl-C, so it may), and, for the whole process, ``abort`` (killed
   by a signal, e.g. exit 134 on a failed allocation) and ``hang`` (no end
   within the timeout). The case being run is written to a file before each
   call, so an abort or a hang reports the input that caused it.
@@ -82,6 +83,8 @@ class Target:
     cases: st.SearchStrategy[dict[str, Any]]
     call: Callable[[dict[str, Any]], Any]
     check: Callable[[Any, dict[str, Any]], str | None] | None = None
+    #: Stops on Ctrl-C (may take longer than SLOW_CALL_S, within the timeout).
+    interruptible: bool = False
 
 
 @dataclass
@@ -267,7 +270,7 @@ def _child(module: str, name: str, examples: int, progress: Path, out: Path) -> 
         start = time.perf_counter()
         outcome, why = _classify(target, case, names)
         elapsed = time.perf_counter() - start
-        if elapsed > SLOW_CALL_S:
+        if elapsed > SLOW_CALL_S and not target.interruptible:
             outcome, why = "slow", f"{elapsed:.2f} s"
         tally[outcome] += 1
         if why and len(bad_examples) < 5:

@@ -154,7 +154,7 @@ impl ARS {
                 p.n_actions(),
                 p.n_observations(),
             ];
-            Ok(to_numpy(py, &shape, self.0.ask()))
+            Ok(to_numpy(py, &shape, self.0.ask().map_err(value_error)?))
         })
     }
 

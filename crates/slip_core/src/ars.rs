@@ -360,8 +360,9 @@ impl Ars {
     }
 
     /// The `2N` perturbed weight matrices of this iteration, row-major and
-    /// back to back: `W + ν δ_k` for `k < N`, then `W − ν δ_k`.
-    pub fn ask(&self) -> Vec<f64> {
+    /// back to back: `W + ν δ_k` for `k < N`, then `W − ν δ_k`; an error
+    /// naming `noise` when one of them overflows `f64`.
+    pub fn ask(&self) -> Result<Vec<f64>> {
         let indices = self.policy.trainable_indices();
         let n = self.config.n_directions;
         let base: Vec<f64> = self.policy.to_file().weights.concat();
@@ -376,7 +377,16 @@ impl Ars {
                 out.extend(w);
             }
         }
-        out
+        if let Some(i) = out.iter().position(|w| !w.is_finite()) {
+            return Err(MelpError::Invalid {
+                name: "noise",
+                message: format!(
+                    "W ± noise δ overflows f64 at value {i} (noise = {})",
+                    self.config.noise
+                ),
+            });
+        }
+        Ok(out)
     }
 
     /// The normalization the asked policies are to be evaluated with:
@@ -605,7 +615,7 @@ mod tests {
 
     fn run(ars: &mut Ars, iterations: usize) {
         for _ in 0..iterations {
-            let weights = ars.ask();
+            let weights = ars.ask().unwrap();
             let r = returns_of(&weights, ars.config().n_directions);
             let mut stats = RunningStats::new(4);
             stats

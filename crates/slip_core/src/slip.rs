@@ -23,7 +23,9 @@
 //! [`MAX_STANCE_STEPS`] solver steps (then it is reported as
 //! [`Failure::NoLiftoff`]); a hop reference holds at most
 //! [`MAX_REFERENCE_SAMPLES`] rows, a batch of them [`MAX_BATCH_SAMPLES`] in
-//! all (beyond, a [`MelpError::TooLarge`] naming `dt`). The batch functions
+//! all (beyond, an error naming `dt`; a `dt` too fine to sample
+//! `min(t_max, spring_period / 2)` within the bound is rejected before any
+//! integration). The batch functions
 //! and [`fixed_points`] stop early with [`MelpError::Interrupted`] once their
 //! [`Interrupt`] is raised. A result that would leave the range of `f64`
 //! (an apex higher than 1.8e308 m, ...) is an error naming the input, never
@@ -661,6 +663,14 @@ pub fn hop_reference(
     if let FlightEnd::TouchdownAngle(angle) = flight_end {
         validate_angle("touchdown_angle", angle)?;
     }
+    // A stance lasts about half a spring period: a dt too fine for that many
+    // samples is rejected before any integration.
+    at_most(
+        "dt",
+        "samples of min(t_max, spring_period / 2) at dt",
+        options.t_max.min(0.5 * params.spring_period()) / dt,
+        MAX_REFERENCE_SAMPLES,
+    )?;
     let mut recording = Recording {
         grid: Some((dt, Vec::new())),
         ..Recording::default()
