@@ -504,7 +504,6 @@ def test_a_failed_push_of_a_batch_adds_no_row():
         ({"n_directions": -1}, "n_directions"),
         ({"n_directions": 10**9}, "n_directions"),
         ({"n_directions": 2**64}, "n_directions"),
-        ({"n_directions": 50_000}, "n_directions"),  # 2 N n_act n_obs > 2**24
         ({"top_directions": -3}, "top_directions"),
         ({"seed": -1}, "seed"),
         ({"seed": 2**64}, "seed"),
@@ -523,3 +522,9 @@ def test_integers_and_sizes_out_of_range_are_value_errors_naming_them(kwargs, na
 def test_running_stats_dimension_is_bounded(dim):
     with pytest.raises(ValueError, match="dim"):
         RunningStats(dim)
+
+
+def test_the_values_one_ask_would_allocate_are_bounded():
+    wide = SparseLinearPolicy(np.zeros((100, 200)))
+    with pytest.raises(ValueError, match=r"n_directions.*16777216"):
+        ARS(wide, n_directions=1000)
