@@ -1302,16 +1302,16 @@ mod tests {
         let error = energies(&p, &[[0.0, 1e200, 0.5, 0.0]]).unwrap_err();
         assert!(error.to_string().contains("states"), "{error}");
         assert!(SlipParams::new(1e-300, 1.0, 1e300, 9.81).is_err());
-        let apex = Apex {
-            speed: 0.0,
-            height: 1e300,
+        let beyond = Apex {
+            speed: 1.0,
+            height: f64::INFINITY,
         };
-        // A fall from 1e300 m: the touchdown speed alone is finite, the
-        // liftoff and next apex are too; whatever comes back is finite.
-        match return_map(&p, &apex, 0.1, &StanceOptions::default()) {
-            Ok(Ok(next)) => assert!(next.speed.is_finite() && next.height.is_finite()),
-            Ok(Err(_)) | Err(_) => {}
-        }
+        let error = checked_apex(Ok(beyond)).unwrap_err();
+        assert!(error.to_string().contains("apex_height"), "{error}");
+        assert_eq!(
+            checked_apex(Err(Failure::NoTouchdown)),
+            Ok(Err(Failure::NoTouchdown))
+        );
     }
 
     #[test]
