@@ -52,13 +52,13 @@ impl RunningStats {
         self.0.count
     }
     #[getter]
-    fn mean<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        to_numpy(py, &[self.0.dim()], self.0.mean.clone())
+    fn mean<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(to_numpy(py, &[self.0.dim()], self.0.mean.clone())))
     }
     /// Population variance of each component.
     #[getter]
-    fn variance<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        to_numpy(py, &[self.0.dim()], self.0.variance())
+    fn variance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(to_numpy(py, &[self.0.dim()], self.0.variance())))
     }
     fn __repr__(&self) -> String {
         format!("RunningStats(dim={}, count={})", self.0.dim(), self.0.count)

@@ -121,20 +121,24 @@ impl SparseLinearPolicy {
         self.0.action_names().to_vec()
     }
     #[getter]
-    fn observation_mean<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        to_numpy(
-            py,
-            &[self.0.n_observations()],
-            self.0.observation_mean().as_slice().to_vec(),
-        )
+    fn observation_mean<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            Ok(to_numpy(
+                py,
+                &[self.0.n_observations()],
+                self.0.observation_mean().as_slice().to_vec(),
+            ))
+        })
     }
     #[getter]
-    fn observation_std<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        to_numpy(
-            py,
-            &[self.0.n_observations()],
-            self.0.observation_std().as_slice().to_vec(),
-        )
+    fn observation_std<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            Ok(to_numpy(
+                py,
+                &[self.0.n_observations()],
+                self.0.observation_std().as_slice().to_vec(),
+            ))
+        })
     }
 
     /// The action for one observation, shape (n_actions,).

@@ -103,22 +103,36 @@ pub struct StanceResult {
 impl StanceResult {
     /// Times of the accepted solver steps (s since touchdown), shape (n,).
     #[getter]
-    fn t<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        to_numpy(py, &[self.trajectory.t.len()], self.trajectory.t.clone())
+    fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            Ok(to_numpy(
+                py,
+                &[self.trajectory.t.len()],
+                self.trajectory.t.clone(),
+            ))
+        })
     }
 
     /// COM states `[x, xdot, z, zdot]` relative to the foot at `t`, shape (n, 4).
     #[getter]
-    fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        let s = &self.trajectory.states;
-        to_numpy(py, &[s.len(), 4], s.concat())
+    fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            Ok({
+                let s = &self.trajectory.states;
+                to_numpy(py, &[s.len(), 4], s.concat())
+            })
+        })
     }
 
     /// COM state at liftoff, shape (4,); NaN when the stance failed.
     #[getter]
-    fn liftoff<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        let state = self.trajectory.end.map_or([f64::NAN; 4], |e| e.liftoff);
-        to_numpy(py, &[4], state.to_vec())
+    fn liftoff<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            Ok({
+                let state = self.trajectory.end.map_or([f64::NAN; 4], |e| e.liftoff);
+                to_numpy(py, &[4], state.to_vec())
+            })
+        })
     }
 
     /// Stance duration (s); on failure, the time the failure was detected.
@@ -244,44 +258,48 @@ impl HopReference {
     }
     /// Rows `[t, x, xdot, xddot, z, zdot, zddot]`, shape (n, 7).
     #[getter]
-    fn samples<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        let s = &self.0.samples;
-        to_numpy(py, &[s.len(), 7], s.concat())
+    fn samples<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            Ok({
+                let s = &self.0.samples;
+                to_numpy(py, &[s.len(), 7], s.concat())
+            })
+        })
     }
     /// Sample times (s since touchdown).
     #[getter]
-    fn t<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 0)
+    fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 0)))
     }
     /// COM x relative to the stance foot (m).
     #[getter]
-    fn x<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 1)
+    fn x<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 1)))
     }
     /// Forward velocity (m/s).
     #[getter]
-    fn xdot<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 2)
+    fn xdot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 2)))
     }
     /// Forward acceleration (m/s²).
     #[getter]
-    fn xddot<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 3)
+    fn xddot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 3)))
     }
     /// COM height above the stance foot (m).
     #[getter]
-    fn z<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 4)
+    fn z<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 4)))
     }
     /// Vertical velocity (m/s).
     #[getter]
-    fn zdot<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 5)
+    fn zdot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 5)))
     }
     /// Vertical acceleration (m/s²).
     #[getter]
-    fn zddot<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 6)
+    fn zddot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 6)))
     }
     #[getter]
     fn liftoff_time(&self) -> f64 {
@@ -296,12 +314,12 @@ impl HopReference {
         self.0.touchdown_time
     }
     #[getter]
-    fn liftoff_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        to_numpy(py, &[4], self.0.liftoff_state.to_vec())
+    fn liftoff_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(to_numpy(py, &[4], self.0.liftoff_state.to_vec())))
     }
     #[getter]
-    fn touchdown_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        to_numpy(py, &[4], self.0.touchdown_state.to_vec())
+    fn touchdown_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(to_numpy(py, &[4], self.0.touchdown_state.to_vec())))
     }
     #[getter]
     fn failure(&self) -> Option<&'static str> {
