@@ -60,6 +60,10 @@ ARGUMENT_NAMES = (
 )
 
 EARTH = slip.SlipParams(mass=47.9, leg_length=1.0, stiffness=12_000.0)
+#: The touchdown of issue 8's abort example, and a hopper at rest on its
+#: spring (it bounces forever, never lifting off).
+ISSUE_TOUCHDOWN = [-0.199, 1.0, 0.9798, -0.5]
+RESTING = [0.0, 0.0, 0.99, 0.0]
 #: Touchdowns worth trying: the issue's example, a hopper at rest on its
 #: spring (never lifts off), a grazing and a vertical one.
 SPECIAL_STATES = [
@@ -386,6 +390,7 @@ TARGETS = [
         ),
         lambda case: slip.stance(**case),
         check_stance,
+        known_cases=({"params": EARTH, "touchdown_state": RESTING, "t_max": 1e300},),
     ),
     Target(
         "slip.stance_batch",
@@ -395,6 +400,10 @@ TARGETS = [
         ),
         lambda case: slip.stance_batch(**case),
         check_stance_batch,
+        known_cases=(
+            {"params": EARTH, "touchdown_states": [RESTING] * 4, "t_max": 1e300, "threads": 1},
+            {"params": EARTH, "touchdown_states": [ISSUE_TOUCHDOWN], "threads": 2**64},
+        ),
         interruptible=True,
     ),
     Target(
@@ -409,6 +418,10 @@ TARGETS = [
         ),
         lambda case: slip.energy(**case),
         check_energy,
+        known_cases=(
+            {"params": EARTH, "states": [0.0, 1e200, 0.5, 0.0]},
+            {"params": EARTH, "states": [0.0, 1e160, -1e300, 0.0]},
+        ),
     ),
     Target(
         "slip.hop_reference",
@@ -426,6 +439,11 @@ TARGETS = [
         ),
         lambda case: slip.hop_reference(**case),
         check_reference,
+        known_cases=(
+            {"params": EARTH, "touchdown_state": ISSUE_TOUCHDOWN, "dt": 1e-12},
+            {"params": EARTH, "touchdown_state": ISSUE_TOUCHDOWN, "dt": 5e-324},
+            {"params": EARTH, "touchdown_state": RESTING, "dt": 1e-3, "t_max": 1e300},
+        ),
     ),
     Target(
         "slip.hop_reference_batch",
@@ -440,6 +458,7 @@ TARGETS = [
         ),
         lambda case: slip.hop_reference_batch(**case),
         check_reference,
+        known_cases=({"params": EARTH, "touchdown_states": [ISSUE_TOUCHDOWN] * 3, "dt": 1e-12},),
         interruptible=True,
     ),
     Target(
@@ -518,6 +537,14 @@ TARGETS = [
         ),
         policy_act,
         check_finite,
+        known_cases=(
+            {
+                "weights": np.full((2, 3), 1e300),
+                "mean": np.zeros(3),
+                "std": np.ones(3),
+                "observation": np.full(3, 1e300),
+            },
+        ),
     ),
     Target(
         "policy.SparseLinearPolicy.mutators",
@@ -543,6 +570,10 @@ TARGETS = [
         ),
         policy_act_batch,
         check_finite,
+        known_cases=(
+            {"weights": np.full((1, 2, 3), 1e300), "observations": np.full((1, 3), 1e300)},
+            {"weights": np.zeros((1, 2, 3)), "observations": np.zeros((1, 3)), "threads": 2**63},
+        ),
     ),
     Target(
         "policy.SparseLinearPolicy.from_json",
@@ -563,6 +594,11 @@ TARGETS = [
         ),
         running_stats,
         check_finite,
+        known_cases=(
+            {"dim": 10**12, "pushes": []},
+            {"dim": -1, "pushes": []},
+            {"dim": 2, "pushes": [[[1.0, 2.0], [1e308, -1e308], [-1e308, 1e308]]]},
+        ),
     ),
     Target(
         "ars.ARS",
@@ -580,12 +616,23 @@ TARGETS = [
         ),
         new_ars,
         None,
+        known_cases=({"n_directions": 10**9}, {"n_directions": -1}, {"noise": 1e308}),
     ),
     Target(
         "ars.ARS.tell",
         st.fixed_dictionaries({"version": st.sampled_from(["v1", "v2"]), "tells": TELLS}),
         ars_tell,
         check_finite,
+        known_cases=(
+            {
+                "version": "v2",
+                "tells": [
+                    (np.zeros(4), np.array([[1e308, -1e308, 1e308], [-1e308, 1e308, -1e308]]))
+                ]
+                * 2,
+            },
+            {"version": "v1", "tells": [(np.array([1e308, -1e308, 0.0, 0.0]), None)] * 2},
+        ),
     ),
     Target(
         "ars.ARS.from_json",

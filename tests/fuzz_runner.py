@@ -18,6 +18,8 @@ Rules that matter:
   answer, a state changed by a failed call, ...). Stateful targets build
   their object inside ``call`` and check it there (raise
   :class:`BadResult`).
+* ``known_cases`` (regressions, such as the examples of an issue) run first,
+  then the hypothesis examples.
 * Targets live in a module under ``tests/`` that defines ``TARGETS``, a list
   of them; :func:`run_target` imports that module in a fresh interpreter
   (``python tests/fuzz_runner.py MODULE NAME EXAMPLES``), runs the target
@@ -85,6 +87,8 @@ class Target:
     check: Callable[[Any, dict[str, Any]], str | None] | None = None
     #: Stops on Ctrl-C (may take longer than SLOW_CALL_S, within the timeout).
     interruptible: bool = False
+    #: Cases run before the hypothesis examples: known regressions.
+    known_cases: tuple[dict[str, Any], ...] = ()
 
 
 @dataclass
@@ -257,15 +261,15 @@ def _child(module: str, name: str, examples: int, progress: Path, out: Path) -> 
     tally: Counter[str] = Counter()
     bad_examples: list[str] = []
 
-    @settings(
+    fuzz_settings = settings(
         max_examples=examples,
         deadline=None,
         database=None,
         derandomize=True,
         suppress_health_check=list(HealthCheck),
     )
-    @given(case=target.cases)
-    def fuzz(case: dict[str, Any]) -> None:
+
+    def one(case: dict[str, Any]) -> None:
         progress.write_text(_describe(case))
         start = time.perf_counter()
         outcome, why = _classify(target, case, names)
@@ -276,7 +280,9 @@ def _child(module: str, name: str, examples: int, progress: Path, out: Path) -> 
         if why and len(bad_examples) < 5:
             bad_examples.append(f"{outcome}: {why} <- {_describe(case)}")
 
-    fuzz()
+    for case in target.known_cases:
+        one(case)
+    fuzz_settings(given(case=target.cases)(one))()
     out.write_text(json.dumps({"outcomes": dict(tally), "examples": bad_examples}))
 
 
