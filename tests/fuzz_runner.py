@@ -328,9 +328,15 @@ def run_target(module: str, name: str, examples: int = 100, timeout_s: float = 1
 
 
 if __name__ == "__main__":
+    # Run as the module `fuzz_runner`, not `__main__`, so that targets raising
+    # fuzz_runner.BadResult are classified by the same class.
+    import fuzz_runner
+
     module_name, target_name, n_examples, progress_path, out_path = sys.argv[1:6]
     try:
-        _child(module_name, target_name, int(n_examples), Path(progress_path), Path(out_path))
+        fuzz_runner._child(
+            module_name, target_name, int(n_examples), Path(progress_path), Path(out_path)
+        )
     except Exception:
         traceback.print_exc()
         sys.exit(3)

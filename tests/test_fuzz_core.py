@@ -3,7 +3,7 @@ tests/fuzz_runner.py): every public entry point of melp.slip, melp.policy and
 melp.ars, each in its own subprocess, gives a clear error or a correct finite
 answer; no abort, panic, hang, slow call or silent non-finite result.
 
-``MELP_FUZZ_EXAMPLES`` sets the hypothesis examples per target (default 120);
+``MELP_FUZZ_EXAMPLES`` sets the hypothesis examples per target (default 200);
 ``MELP_FUZZ_REPORT=path.jsonl`` appends each target's tally there.
 """
 
@@ -19,7 +19,7 @@ import melp._core
 from fuzz_runner import run_target
 from melp import ars, policy, slip
 
-EXAMPLES = int(os.environ.get("MELP_FUZZ_EXAMPLES", "120"))
+EXAMPLES = int(os.environ.get("MELP_FUZZ_EXAMPLES", "200"))
 
 
 @pytest.mark.parametrize("name", [t.name for t in fuzz_core.TARGETS])
