@@ -1,6 +1,9 @@
 //! Bindings of `slip_core::slip`.
 
-use crate::convert::{rows4, run, to_numpy, value_error, vector};
+use crate::convert::{
+    guard, optional_real, real, rows4, run, run_interruptible, threads, to_numpy, value_error,
+    vector,
+};
 use numpy::PyArrayDyn;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -17,10 +20,17 @@ pub struct SlipParams(pub core::SlipParams);
 impl SlipParams {
     #[new]
     #[pyo3(signature = (mass, leg_length, stiffness, gravity = 9.81))]
-    fn new(mass: f64, leg_length: f64, stiffness: f64, gravity: f64) -> PyResult<Self> {
-        core::SlipParams::new(mass, leg_length, stiffness, gravity)
-            .map(Self)
-            .map_err(value_error)
+    fn new(
+        #[pyo3(from_py_with = real)] mass: f64,
+        #[pyo3(from_py_with = real)] leg_length: f64,
+        #[pyo3(from_py_with = real)] stiffness: f64,
+        #[pyo3(from_py_with = real)] gravity: f64,
+    ) -> PyResult<Self> {
+        guard(|| {
+            core::SlipParams::new(mass, leg_length, stiffness, gravity)
+                .map(Self)
+                .map_err(value_error)
+        })
     }
 
     #[getter]
@@ -93,22 +103,36 @@ pub struct StanceResult {
 impl StanceResult {
     /// Times of the accepted solver steps (s since touchdown), shape (n,).
     #[getter]
-    fn t<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        to_numpy(py, &[self.trajectory.t.len()], self.trajectory.t.clone())
+    fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            Ok(to_numpy(
+                py,
+                &[self.trajectory.t.len()],
+                self.trajectory.t.clone(),
+            ))
+        })
     }
 
     /// COM states `[x, xdot, z, zdot]` relative to the foot at `t`, shape (n, 4).
     #[getter]
-    fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        let s = &self.trajectory.states;
-        to_numpy(py, &[s.len(), 4], s.concat())
+    fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            Ok({
+                let s = &self.trajectory.states;
+                to_numpy(py, &[s.len(), 4], s.concat())
+            })
+        })
     }
 
     /// COM state at liftoff, shape (4,); NaN when the stance failed.
     #[getter]
-    fn liftoff<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        let state = self.trajectory.end.map_or([f64::NAN; 4], |e| e.liftoff);
-        to_numpy(py, &[4], state.to_vec())
+    fn liftoff<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            Ok({
+                let state = self.trajectory.end.map_or([f64::NAN; 4], |e| e.liftoff);
+                to_numpy(py, &[4], state.to_vec())
+            })
+        })
     }
 
     /// Stance duration (s); on failure, the time the failure was detected.
@@ -143,15 +167,17 @@ fn stance(
     py: Python<'_>,
     params: &Bound<'_, PyAny>,
     touchdown_state: &Bound<'_, PyAny>,
-    rtol: f64,
-    atol: f64,
-    t_max: f64,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
+    #[pyo3(from_py_with = real)] t_max: f64,
 ) -> PyResult<StanceResult> {
-    let params = one_params(params)?;
-    let td = state4("touchdown_state", touchdown_state)?;
-    let opts = options(rtol, atol, t_max);
-    let trajectory = run(py, None, || core::stance(&params, &td, &opts))?;
-    Ok(StanceResult { trajectory })
+    guard(|| {
+        let params = one_params(params)?;
+        let td = state4("touchdown_state", touchdown_state)?;
+        let opts = options(rtol, atol, t_max);
+        let trajectory = run(py, None, || core::stance(&params, &td, &opts))?;
+        Ok(StanceResult { trajectory })
+    })
 }
 
 #[pyfunction]
@@ -161,28 +187,32 @@ fn stance_batch<'py>(
     py: Python<'py>,
     params: &Bound<'py, PyAny>,
     touchdown_states: &Bound<'py, PyAny>,
-    rtol: f64,
-    atol: f64,
-    t_max: f64,
-    threads: Option<usize>,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
+    #[pyo3(from_py_with = real)] t_max: f64,
+    threads: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>)> {
-    let params = params_list(params)?;
-    let states = rows4("touchdown_states", touchdown_states)?;
-    let opts = options(rtol, atol, t_max);
-    let ends = run(py, threads, || core::stance_batch(&params, &states, &opts))?;
-    let n = ends.len();
-    let liftoff = ends
-        .iter()
-        .flat_map(|e| e.map_or([f64::NAN; 4], |e| e.liftoff))
-        .collect();
-    let durations = ends
-        .iter()
-        .map(|e| e.map_or(f64::NAN, |e| e.duration))
-        .collect();
-    Ok((
-        to_numpy(py, &[n, 4], liftoff),
-        to_numpy(py, &[n], durations),
-    ))
+    guard(|| {
+        let params = params_list(params)?;
+        let states = rows4("touchdown_states", touchdown_states)?;
+        let opts = options(rtol, atol, t_max);
+        let ends = run_interruptible(py, self::threads(threads)?, |interrupt| {
+            core::stance_batch(&params, &states, &opts, interrupt)
+        })?;
+        let n = ends.len();
+        let liftoff = ends
+            .iter()
+            .flat_map(|e| e.map_or([f64::NAN; 4], |e| e.liftoff))
+            .collect();
+        let durations = ends
+            .iter()
+            .map(|e| e.map_or(f64::NAN, |e| e.duration))
+            .collect();
+        Ok((
+            to_numpy(py, &[n, 4], liftoff),
+            to_numpy(py, &[n], durations),
+        ))
+    })
 }
 
 #[pyfunction]
@@ -191,19 +221,21 @@ fn energy<'py>(
     params: &Bound<'_, PyAny>,
     states: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let params = one_params(params)?;
-    let single = crate::convert::floats("states", states)?.shape.len() == 1;
-    let rows = if single {
-        vec![state4("states", states)?]
-    } else {
-        rows4("states", states)?
-    };
-    let energies = core::energies(&params, &rows).map_err(value_error)?;
-    if single {
-        Ok(energies[0].into_pyobject(py)?.into_any())
-    } else {
-        Ok(to_numpy(py, &[energies.len()], energies).into_any())
-    }
+    guard(|| {
+        let params = one_params(params)?;
+        let single = crate::convert::floats("states", states)?.shape.len() == 1;
+        let rows = if single {
+            vec![state4("states", states)?]
+        } else {
+            rows4("states", states)?
+        };
+        let energies = core::energies(&params, &rows).map_err(value_error)?;
+        if single {
+            Ok(energies[0].into_pyobject(py)?.into_any())
+        } else {
+            Ok(to_numpy(py, &[energies.len()], energies).into_any())
+        }
+    })
 }
 
 /// A sampled stance + flight reference in the frame of the stance foot.
@@ -226,44 +258,48 @@ impl HopReference {
     }
     /// Rows `[t, x, xdot, xddot, z, zdot, zddot]`, shape (n, 7).
     #[getter]
-    fn samples<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        let s = &self.0.samples;
-        to_numpy(py, &[s.len(), 7], s.concat())
+    fn samples<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            Ok({
+                let s = &self.0.samples;
+                to_numpy(py, &[s.len(), 7], s.concat())
+            })
+        })
     }
     /// Sample times (s since touchdown).
     #[getter]
-    fn t<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 0)
+    fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 0)))
     }
     /// COM x relative to the stance foot (m).
     #[getter]
-    fn x<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 1)
+    fn x<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 1)))
     }
     /// Forward velocity (m/s).
     #[getter]
-    fn xdot<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 2)
+    fn xdot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 2)))
     }
     /// Forward acceleration (m/s²).
     #[getter]
-    fn xddot<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 3)
+    fn xddot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 3)))
     }
     /// COM height above the stance foot (m).
     #[getter]
-    fn z<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 4)
+    fn z<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 4)))
     }
     /// Vertical velocity (m/s).
     #[getter]
-    fn zdot<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 5)
+    fn zdot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 5)))
     }
     /// Vertical acceleration (m/s²).
     #[getter]
-    fn zddot<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        self.column(py, 6)
+    fn zddot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(self.column(py, 6)))
     }
     #[getter]
     fn liftoff_time(&self) -> f64 {
@@ -278,12 +314,12 @@ impl HopReference {
         self.0.touchdown_time
     }
     #[getter]
-    fn liftoff_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        to_numpy(py, &[4], self.0.liftoff_state.to_vec())
+    fn liftoff_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(to_numpy(py, &[4], self.0.liftoff_state.to_vec())))
     }
     #[getter]
-    fn touchdown_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
-        to_numpy(py, &[4], self.0.touchdown_state.to_vec())
+    fn touchdown_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| Ok(to_numpy(py, &[4], self.0.touchdown_state.to_vec())))
     }
     #[getter]
     fn failure(&self) -> Option<&'static str> {
@@ -291,11 +327,17 @@ impl HopReference {
     }
     /// The row `[t, x, xdot, xddot, z, zdot, zddot]` at time `t` (s since
     /// touchdown), interpolated linearly and held after the last sample.
-    fn at<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        if !t.is_finite() {
-            return Err(PyValueError::new_err(format!("t must be finite, got {t}")));
-        }
-        Ok(to_numpy(py, &[7], self.0.at(t).to_vec()))
+    fn at<'py>(
+        &self,
+        py: Python<'py>,
+        #[pyo3(from_py_with = real)] t: f64,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        guard(|| {
+            if !t.is_finite() {
+                return Err(PyValueError::new_err(format!("t must be finite, got {t}")));
+            }
+            Ok(to_numpy(py, &[7], self.0.at(t).to_vec()))
+        })
     }
     fn __len__(&self) -> usize {
         self.0.samples.len()
@@ -319,20 +361,22 @@ fn hop_reference(
     py: Python<'_>,
     params: &Bound<'_, PyAny>,
     touchdown_state: &Bound<'_, PyAny>,
-    dt: f64,
-    touchdown_angle: Option<f64>,
-    rtol: f64,
-    atol: f64,
-    t_max: f64,
+    #[pyo3(from_py_with = real)] dt: f64,
+    #[pyo3(from_py_with = optional_real)] touchdown_angle: Option<f64>,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
+    #[pyo3(from_py_with = real)] t_max: f64,
 ) -> PyResult<HopReference> {
-    let params = one_params(params)?;
-    let td = state4("touchdown_state", touchdown_state)?;
-    let end = touchdown_angle.map_or(FlightEnd::TouchdownHeight, FlightEnd::TouchdownAngle);
-    let opts = options(rtol, atol, t_max);
-    run(py, None, || {
-        core::hop_reference(&params, &td, dt, end, &opts)
+    guard(|| {
+        let params = one_params(params)?;
+        let td = state4("touchdown_state", touchdown_state)?;
+        let end = touchdown_angle.map_or(FlightEnd::TouchdownHeight, FlightEnd::TouchdownAngle);
+        let opts = options(rtol, atol, t_max);
+        run(py, None, || {
+            core::hop_reference(&params, &td, dt, end, &opts)
+        })
+        .map(HopReference)
     })
-    .map(HopReference)
 }
 
 #[pyfunction]
@@ -342,21 +386,23 @@ fn hop_reference_batch(
     py: Python<'_>,
     params: &Bound<'_, PyAny>,
     touchdown_states: &Bound<'_, PyAny>,
-    dt: f64,
-    touchdown_angle: Option<f64>,
-    rtol: f64,
-    atol: f64,
-    t_max: f64,
-    threads: Option<usize>,
+    #[pyo3(from_py_with = real)] dt: f64,
+    #[pyo3(from_py_with = optional_real)] touchdown_angle: Option<f64>,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
+    #[pyo3(from_py_with = real)] t_max: f64,
+    threads: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Vec<HopReference>> {
-    let params = params_list(params)?;
-    let states = rows4("touchdown_states", touchdown_states)?;
-    let end = touchdown_angle.map_or(FlightEnd::TouchdownHeight, FlightEnd::TouchdownAngle);
-    let opts = options(rtol, atol, t_max);
-    let references = run(py, threads, || {
-        core::hop_reference_batch(&params, &states, dt, end, &opts)
-    })?;
-    Ok(references.into_iter().map(HopReference).collect())
+    guard(|| {
+        let params = params_list(params)?;
+        let states = rows4("touchdown_states", touchdown_states)?;
+        let end = touchdown_angle.map_or(FlightEnd::TouchdownHeight, FlightEnd::TouchdownAngle);
+        let opts = options(rtol, atol, t_max);
+        let references = run_interruptible(py, self::threads(threads)?, |interrupt| {
+            core::hop_reference_batch(&params, &states, dt, end, &opts, interrupt)
+        })?;
+        Ok(references.into_iter().map(HopReference).collect())
+    })
 }
 
 #[pyfunction]
@@ -364,22 +410,24 @@ fn hop_reference_batch(
 fn return_map(
     py: Python<'_>,
     params: &Bound<'_, PyAny>,
-    speed: f64,
-    apex_height: f64,
-    touchdown_angle: f64,
-    rtol: f64,
-    atol: f64,
+    #[pyo3(from_py_with = real)] speed: f64,
+    #[pyo3(from_py_with = real)] apex_height: f64,
+    #[pyo3(from_py_with = real)] touchdown_angle: f64,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
 ) -> PyResult<(f64, f64)> {
-    let params = one_params(params)?;
-    let apex = Apex {
-        speed,
-        height: apex_height,
-    };
-    let opts = StanceOptions::with_tolerances(rtol, atol);
-    let next = run(py, None, || {
-        core::return_map(&params, &apex, touchdown_angle, &opts)
-    })?;
-    Ok(next.map_or((f64::NAN, f64::NAN), |a| (a.speed, a.height)))
+    guard(|| {
+        let params = one_params(params)?;
+        let apex = Apex {
+            speed,
+            height: apex_height,
+        };
+        let opts = StanceOptions::with_tolerances(rtol, atol);
+        let next = run(py, None, || {
+            core::return_map(&params, &apex, touchdown_angle, &opts)
+        })?;
+        Ok(next.map_or((f64::NAN, f64::NAN), |a| (a.speed, a.height)))
+    })
 }
 
 #[pyfunction]
@@ -391,36 +439,38 @@ fn return_map_batch<'py>(
     speeds: &Bound<'py, PyAny>,
     apex_heights: &Bound<'py, PyAny>,
     touchdown_angles: &Bound<'py, PyAny>,
-    rtol: f64,
-    atol: f64,
-    threads: Option<usize>,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
+    threads: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>)> {
-    let params = params_list(params)?;
-    let speeds = vector("speeds", speeds, None)?;
-    let heights = vector("apex_heights", apex_heights, Some(speeds.len()))?;
-    let angles = vector("touchdown_angles", touchdown_angles, Some(speeds.len()))?;
-    let apexes: Vec<Apex> = speeds
-        .iter()
-        .zip(&heights)
-        .map(|(&speed, &height)| Apex { speed, height })
-        .collect();
-    let opts = StanceOptions::with_tolerances(rtol, atol);
-    let next = run(py, threads, || {
-        core::return_map_batch(&params, &apexes, &angles, &opts)
-    })?;
-    let n = next.len();
-    let next_speeds = next
-        .iter()
-        .map(|a| a.map_or(f64::NAN, |a| a.speed))
-        .collect();
-    let next_heights = next
-        .iter()
-        .map(|a| a.map_or(f64::NAN, |a| a.height))
-        .collect();
-    Ok((
-        to_numpy(py, &[n], next_speeds),
-        to_numpy(py, &[n], next_heights),
-    ))
+    guard(|| {
+        let params = params_list(params)?;
+        let speeds = vector("speeds", speeds, None)?;
+        let heights = vector("apex_heights", apex_heights, Some(speeds.len()))?;
+        let angles = vector("touchdown_angles", touchdown_angles, Some(speeds.len()))?;
+        let apexes: Vec<Apex> = speeds
+            .iter()
+            .zip(&heights)
+            .map(|(&speed, &height)| Apex { speed, height })
+            .collect();
+        let opts = StanceOptions::with_tolerances(rtol, atol);
+        let next = run_interruptible(py, self::threads(threads)?, |interrupt| {
+            core::return_map_batch(&params, &apexes, &angles, &opts, interrupt)
+        })?;
+        let n = next.len();
+        let next_speeds = next
+            .iter()
+            .map(|a| a.map_or(f64::NAN, |a| a.speed))
+            .collect();
+        let next_heights = next
+            .iter()
+            .map(|a| a.map_or(f64::NAN, |a| a.height))
+            .collect();
+        Ok((
+            to_numpy(py, &[n], next_speeds),
+            to_numpy(py, &[n], next_heights),
+        ))
+    })
 }
 
 #[pyfunction]
@@ -428,17 +478,19 @@ fn return_map_batch<'py>(
 fn fixed_points<'py>(
     py: Python<'py>,
     params: &Bound<'_, PyAny>,
-    speed: f64,
-    apex_height: f64,
-    rtol: f64,
-    atol: f64,
+    #[pyo3(from_py_with = real)] speed: f64,
+    #[pyo3(from_py_with = real)] apex_height: f64,
+    #[pyo3(from_py_with = real)] rtol: f64,
+    #[pyo3(from_py_with = real)] atol: f64,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let params = one_params(params)?;
-    let opts = StanceOptions::with_tolerances(rtol, atol);
-    let angles = run(py, None, || {
-        core::fixed_points(&params, speed, apex_height, &opts)
-    })?;
-    Ok(to_numpy(py, &[angles.len()], angles))
+    guard(|| {
+        let params = one_params(params)?;
+        let opts = StanceOptions::with_tolerances(rtol, atol);
+        let angles = run_interruptible(py, None, |interrupt| {
+            core::fixed_points(&params, speed, apex_height, &opts, interrupt)
+        })?;
+        Ok(to_numpy(py, &[angles.len()], angles))
+    })
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
