@@ -193,7 +193,8 @@ def test_a_short_run_improves_the_return_over_the_warm_start(tmp_path):
 def test_a_diverged_simulation_counts_as_a_fall_and_training_goes_on(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # MuJoCo logs its instability warnings to MUJOCO_LOG.TXT
     trainer = Trainer.start(tiny_config(), tmp_path / "run", ["test"], log=io.StringIO())
-    trainer.rollout.rollout.batch.expand("actuator_gear")[1] *= 1e3  # direction 1, + sign
+    batch = trainer.backend.runner.rollout(trainer.config.nsim).rollout.batch
+    batch.expand("actuator_gear")[1] *= 1e3  # direction 1, + sign
     row = trainer.iterate()
     assert row["diverged"] == 1 and row["falls"] >= 1
     assert Checkpoint.from_json((tmp_path / "run" / CHECKPOINT).read_text()).iteration == 1

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from typing import NoReturn
 
+from melp.cluster import ClusterError
 from melp.train.checkpoint import POLICY
 from melp.train.config import DEFAULT_CONFIG_PATH, load_config
 from melp.train.loop import RESUMABLE, Trainer
@@ -20,7 +21,7 @@ PROG = "python -m melp.train"
 OVERRIDES = {
     "seed": int, "iterations": int, "directions": int, "top": int, "step_size": float,
     "noise": float, "episode_seconds": float, "threads": int, "mask": str,
-    "eval_episodes": int, "version": str,
+    "eval_episodes": int, "version": str, "backend": str, "address": str, "workers": int,
 }  # fmt: skip
 
 
@@ -78,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
                 given += [f"--{k.replace('_', '-')}" for k in fixed]
                 raise ValueError(
                     "--resume continues a run with its own config; only --iterations, "
-                    f"--threads and --no-tensorboard may be given, not {given}"
+                    "--threads, --backend, --address, --workers and --no-tensorboard "
+                    f"may be given, not {given}"
                 )
             trainer = Trainer.resume(args.resume, [command], **overrides)
         else:
@@ -97,13 +99,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         trainer.train()
+    except ClusterError as error:
+        print(f"{PROG}: error: {error}; checkpoint of iteration {trainer.checkpoint.iteration} "
+              f"is intact: {PROG} --resume {run}", file=sys.stderr)  # fmt: skip
+        return 2
     except KeyboardInterrupt:
         print(f"interrupted; checkpoint of iteration {trainer.checkpoint.iteration} is intact: "
               f"{PROG} --resume {run}", file=sys.stderr)  # fmt: skip
         print(trainer.split(), file=sys.stderr)
         return 130
     finally:
-        trainer.scalars.close()
+        trainer.close()
     ck = trainer.checkpoint
     print(trainer.split(), file=sys.stderr)
     print(json.dumps({"run": str(run), "iterations": ck.iteration, "policy": str(run / POLICY),

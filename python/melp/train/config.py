@@ -37,6 +37,7 @@ DEFAULT_CONFIG_PATH = Path(__file__).with_name("default.toml")
 VERSIONS = ("v1", "v2")
 SEARCH_SCALES = ("relative", "absolute")
 MASK_NAMES = ("physical", "warm_start")
+BACKENDS = ("local", "ray")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,6 +48,9 @@ class TrainConfig:
     iterations: int
     threads: int
     tensorboard: bool
+    backend: str
+    address: str
+    workers: int
     directions: int
     top: int
     step_size: float
@@ -87,6 +91,8 @@ class TrainConfig:
         need(self.seed >= 0, "seed", ">= 0")
         need(self.iterations >= 1, "iterations", ">= 1")
         need(self.threads >= 0, "threads", ">= 0 (0: one per core)")
+        need(self.backend in BACKENDS, "backend", f"one of {BACKENDS}")
+        need(self.workers >= 0, "workers", ">= 0 (0: one per CPU of the cluster)")
         need(self.directions >= 1, "directions", ">= 1")
         need(0 <= self.top <= self.directions, "top", f"in [0, directions = {self.directions}]")
         need(self.step_size > 0, "step_size", "> 0")

@@ -10,7 +10,9 @@ One iteration reads against ARS (Mania et al. 2018, Alg. 2), line by line:
 
 1. ``ask``: sample N directions; the 2N policies ``theta ± nu delta_k``;
 2. map them to weights ``W = s * theta`` (``Checkpoint.scale``, the search scale);
-3. evaluate all 2N, plus E episodes of the current policy, in ONE batched run;
+3. evaluate all 2N, plus E episodes of the current policy: in ONE batched run
+   (``backend = "local"``), or in blocks on Ray actors (``"ray"``), through
+   :mod:`melp.train.backend` (1.-3. happen there, from the ARS state);
 4. ``tell``: sort by max(r+, r−), keep the top b, step with the reward std,
    update the normalizer (V2);
 5. bookkeeping: progress line, ``progress.csv`` row, TensorBoard scalars, the
@@ -26,7 +28,8 @@ Rules that matter:
   diverging, and training goes on.
 * Determinism: an iteration is a pure function of the checkpoint it starts
   from (ARS's counter-based directions, episodes from (seed, iteration)), and
-  of nothing else: not the thread count, not a restart.
+  of nothing else: not the thread count, not the backend or its worker
+  count, not a restart.
 * Interrupts (SIGINT, SIGTERM) during the rollout stop the run at the last
   checkpoint; during the bookkeeping they wait until the checkpoint is written.
 """
@@ -63,7 +66,7 @@ from melp.train.checkpoint import (
     write_atomic,
 )
 from melp.train.config import TrainConfig, load_config
-from melp.train.episodes import EpisodeRollout, iteration_episodes
+from melp.train.backend import Backend, open_backend
 from melp.train.masks import trainable_mask
 from melp.train.scalars import ScalarLog
 
@@ -80,14 +83,15 @@ PROGRESS_COLUMNS = (
     "eval_falls",         # evaluation episodes that ended early
     "reward_std",         # sigma_R of the returns kept by the update
     "step_norm",          # norm of the update in the search space
-    "rollout_s",          # wall time of the batched rollout (s)
-    "update_s",           # wall time of ARS ask + tell (s)
+    "rollout_s",          # wall time of the backend's evaluate: ask, the batched rollouts and,
+                          #   on Ray, shipping the state and the results (s)
+    "update_s",           # wall time of ARS tell (s)
     "bookkeeping_s",      # wall time of everything else up to this row (s)
     "wall_s",             # wall time of the iteration up to this row (s); the row's and
                           #   checkpoint's writes count in the split printed at the end
     "sim_seconds_total",  # simulated seconds of every rollout of the run so far
 )  # fmt: skip
-RESUMABLE = ("iterations", "threads", "tensorboard")
+RESUMABLE = ("iterations", "threads", "tensorboard", "backend", "address", "workers")
 """Config keys a resumed run may change."""
 DIE_AFTER_ROLLOUT = "MELP_TRAIN_DIE_AFTER_ROLLOUT"
 """Test hook: the process kills itself (SIGKILL) after the rollout of this iteration."""
@@ -149,17 +153,21 @@ def _duration(seconds: float) -> str:
 class Trainer:
     """Runs iterations on a run directory, committing a checkpoint after each."""
 
-    def __init__(self, run: RunDirectory, checkpoint: Checkpoint, log: TextIO | None = None):
+    def __init__(self, run: RunDirectory, checkpoint: Checkpoint, log: TextIO | None = None,
+                 backend: Backend | None = None):  # fmt: skip
         self.run = run
         self.checkpoint = checkpoint
         self.config = checkpoint.config
         self.log = sys.stderr if log is None else log
-        self.rollout = EpisodeRollout(self.config)
-        self.control_dt = self.rollout.world.control_dt
+        self.backend = open_backend(self.config, checkpoint.scale) if backend is None else backend
+        self.control_dt = self.backend.control_dt
         self.scalars = ScalarLog.open(run / TENSORBOARD, checkpoint.iteration,
                                       enabled=self.config.tensorboard)  # fmt: skip
-        self.totals = {"rollout_s": 0.0, "update_s": 0.0, "bookkeeping_s": 0.0}
+        self.totals = {"rollout_s": 0.0, "transfer_s": 0.0, "update_s": 0.0,
+                       "bookkeeping_s": 0.0}  # fmt: skip
         self.iterations_this_session = 0
+        self.retries = 0
+        """Blocks of episodes re-run after a Ray worker died, this session."""
 
     # ------------------------------------------------------------ lifecycle
     @classmethod
@@ -167,12 +175,17 @@ class Trainer:
               log: TextIO | None = None) -> Trainer:  # fmt: skip
         """A new run in ``out`` (which must be new or empty), at iteration 0."""
         checkpoint = initial_checkpoint(config)  # validates before anything is written
-        run = RunDirectory.create(out)
+        backend = open_backend(config, checkpoint.scale)  # so does reaching the cluster
+        try:
+            run = RunDirectory.create(out)
+        except BaseException:
+            backend.close()
+            raise
         write_atomic(run / CONFIG, config.to_toml())
         run.log_command(list(argv))
         (run / PROGRESS).write_text(",".join(PROGRESS_COLUMNS) + "\n")
         run.save(checkpoint)
-        trainer = cls(run, checkpoint, log)
+        trainer = cls(run, checkpoint, log, backend)
         trainer._write_policies()
         return trainer
 
@@ -227,6 +240,11 @@ class Trainer:
             best = SparseLinearPolicy.from_json(self.checkpoint.best_policy)
             best.save(self.run / BEST_POLICY)
 
+    def close(self) -> None:
+        """Stops the backend's workers and closes the TensorBoard log."""
+        self.scalars.close()
+        self.backend.close()
+
     def current_policy(self) -> SparseLinearPolicy:
         return policy_of(self.checkpoint)
 
@@ -243,15 +261,11 @@ class Trainer:
         ars, n2, i = ck.ars, 2 * config.directions, ck.iteration
         start = time.perf_counter()
 
-        thetas = ars.ask()  # 1. the 2N perturbed policies, search space
-        mean, std = ars.normalization
-        asked = time.perf_counter()
-        evaluated = policy_of(ck)  # 2. weights W = s * theta, + E copies of the current policy
-        current = np.broadcast_to(evaluated.weights, (config.eval_episodes, *evaluated.shape))
-        weights = np.concatenate([thetas * ck.scale, current])
-        episodes = iteration_episodes(config, i)
-        prepared = time.perf_counter()
-        result = self.rollout.run(weights, mean, std, episodes)  # 3. one batched run
+        evaluated = policy_of(ck)  # the current policy, raw-observation weights
+        # 1.-3. the 2N perturbed policies (ask, W = s * theta) and E copies of the
+        # current one, on the episodes of iteration i, through the backend
+        evaluation = self.backend.evaluate(ars)
+        result = evaluation.result
         rolled = time.perf_counter()
         if os.environ.get(DIE_AFTER_ROLLOUT) == str(i):
             os.kill(os.getpid(), signal.SIGKILL)
@@ -262,12 +276,18 @@ class Trainer:
         told = time.perf_counter()
 
         row = self._record(i, result, returns, report, evaluated)  # 5. bookkeeping
-        row.update(rollout_s=rolled - prepared, update_s=(asked - start) + (told - rolled),
-                   bookkeeping_s=(prepared - asked) + (time.perf_counter() - told))  # fmt: skip
+        row.update(rollout_s=rolled - start, update_s=told - rolled,
+                   bookkeeping_s=time.perf_counter() - told)  # fmt: skip
         row["wall_s"] = time.perf_counter() - start
         self._commit(row)
         commit_s = time.perf_counter() - start - row["wall_s"]
-        self.totals["rollout_s"] += row["rollout_s"]
+        self.totals["rollout_s"] += evaluation.rollout_s
+        self.totals["transfer_s"] += row["rollout_s"] - evaluation.rollout_s
+        retried, self.retries = self.backend.retries - self.retries, self.backend.retries
+        if retried:
+            print(f"ray: {retried} block(s) of episodes re-run on a new actor after a worker "
+                  f"died ({self.retries} this session); the iteration's result is unchanged",
+                  file=self.log, flush=True)  # fmt: skip
         self.totals["update_s"] += row["update_s"]
         self.totals["bookkeeping_s"] += row["bookkeeping_s"] + commit_s
         self.iterations_this_session += 1
@@ -334,7 +354,7 @@ class Trainer:
             f" | eval {row['eval_return']:.1f}"
             f" (best {row['best_eval_return']:.1f}) | len {row['mean_length_s']:.2f} s"
             f" | falls {row['falls']}/{2 * c.directions} | diverged {row['diverged']}"
-            f" | {wall_s:.1f} s",
+            f"{f' | retries {self.retries}' if self.retries else ''} | {wall_s:.1f} s",
             file=self.log, flush=True,
         )  # fmt: skip
 
