@@ -53,6 +53,7 @@ import numpy as np
 from melp._core import ACTION_NAMES, OBSERVATION_NAMES
 from melp.ars import ARS
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
+from melp.train.backend import Backend, open_backend
 from melp.train.checkpoint import (
     BEST_POLICY,
     CHECKPOINT,
@@ -66,7 +67,6 @@ from melp.train.checkpoint import (
     write_atomic,
 )
 from melp.train.config import TrainConfig, load_config
-from melp.train.backend import Backend, open_backend
 from melp.train.masks import trainable_mask
 from melp.train.scalars import ScalarLog
 
