@@ -33,10 +33,13 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 from collections.abc import Callable, Sequence
 from typing import Any
 
 INSTALL_HINT = 'the ray backend needs Ray: pip install -e ".[ray]"  (or: pip install "ray>=2.9")'
+CONNECT_TIMEOUT_S = 10.0
+"""How long a cluster address may take to accept a connection."""
 MAX_RETRIES = 3
 """Times one job is re-run on a replacement actor before the pool gives up."""
 
@@ -53,6 +56,18 @@ def require_ray():
     except ImportError:
         raise ClusterError(INSTALL_HINT) from None
     return ray
+
+
+def _check_reachable(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """A :class:`ClusterError` unless ``host:port`` (or ``ray://host:port``)
+    accepts a TCP connection: Ray itself retries an unreachable address forever."""
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        return  # "", "auto", "local": Ray resolves them (and fails fast)
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+    except OSError as error:
+        raise ClusterError(f"cannot reach the Ray cluster at {address}: {error}") from None
 
 
 class _Actor:
@@ -82,6 +97,7 @@ class WorkerPool:
         where = address or "a local Ray instance"
         self._owns_ray = not ray.is_initialized()
         if self._owns_ray:
+            _check_reachable(address)
             try:
                 ray.init(address=address or None, include_dashboard=False,
                          logging_level="ERROR", log_to_driver=False)  # fmt: skip

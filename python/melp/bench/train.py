@@ -11,6 +11,16 @@ splits every iteration's wall time into
 * ``bookkeeping``: the episodes' draws, the weights, progress line and row,
   TensorBoard, the checkpoint and the policies (fsynced writes).
 
+With ``--backend ray`` (:func:`run_ray`) it times, in one run and
+alternating repeat by repeat, the same trainings on the local backend and on
+Ray with ``RAY_WORKERS`` actors of a local Ray instance, at the default
+configuration (8 directions, 2 evaluation episodes) with ``EPISODE_SECONDS``
+s episodes, after one warm-up iteration each; it reports the iteration wall
+time of both, Ray's overhead over local, the Ray split (rollouts: the slowest
+actor's batched run; transfer: the rest of ``evaluate``, i.e. sending the ARS
+state, waiting for and unpickling the results, the merge; update: ARS
+``tell``; bookkeeping) and the bytes sent and received per iteration.
+
 Reported: per repeat the share of ``update + bookkeeping`` in the iterations'
 total, then its median and range over ``REPEATS`` repeats (the issue's
 target: < 5 %), and the milliseconds per iteration of each part. The episodes
@@ -30,6 +40,7 @@ from melp.train import Trainer, load_config
 
 DIRECTIONS, EVAL_EPISODES, EPISODE_SECONDS = 8, 2, 3.0
 ITERATIONS, REPEATS = 2, 3
+RAY_WORKERS = 2
 
 
 def _one_training(root: Path, repeat: int, threads: int) -> dict[str, float]:
@@ -44,7 +55,9 @@ def _one_training(root: Path, repeat: int, threads: int) -> dict[str, float]:
     return dict(trainer.totals)
 
 
-def run(threads: int = 0) -> dict:
+def run(threads: int = 0, backend: str = "local") -> dict:
+    if backend == "ray":
+        return run_ray()
     repeats = []
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(REPEATS):
@@ -68,7 +81,66 @@ def run(threads: int = 0) -> dict:
     }
 
 
+def _timed_training(root: Path, name: str, config, backend) -> dict[str, float]:
+    """Per-iteration seconds of ITERATIONS iterations after a warm-up one."""
+    trainer = Trainer.start(config, root / name, ["melp.bench train"], log=io.StringIO(),
+                            backend=backend)  # fmt: skip
+    trainer.iterate()  # warm-up: first touches of the simulations
+    trainer.totals = dict.fromkeys(trainer.totals, 0.0)
+    sent = received = 0
+    for _ in range(ITERATIONS):
+        trainer.iterate()
+        last = getattr(backend, "last", None)
+        sent, received = (last.sent_bytes, last.received_bytes) if last else (0, 0)
+    trainer.scalars.close()
+    per = {k: v / ITERATIONS for k, v in trainer.totals.items()}
+    return {**per, "wall_s": sum(per.values()), "sent_bytes": sent, "received_bytes": received}
+
+
+def run_ray() -> dict:
+    """Local against Ray with RAY_WORKERS actors, alternating, on one Ray instance."""
+    from melp.cluster import require_ray
+    from melp.train.backend import LocalBackend, RayBackend
+    from melp.train.loop import initial_checkpoint
+
+    ray = require_ray()
+    config = load_config(overrides={
+        "iterations": ITERATIONS + 1, "directions": DIRECTIONS, "eval_episodes": EVAL_EPISODES,
+        "episode_seconds": EPISODE_SECONDS, "tensorboard": False,
+    })  # fmt: skip
+    scale = initial_checkpoint(config).scale
+    ray.init(include_dashboard=False, logging_level="ERROR", log_to_driver=False)
+    try:
+        ray_config = config.replace(backend="ray", workers=RAY_WORKERS)
+        local, remote = LocalBackend(config, scale), RayBackend(ray_config, scale)
+        runs: dict[str, list[dict[str, float]]] = {"local": [], "ray": []}
+        with tempfile.TemporaryDirectory() as tmp:
+            for r in range(REPEATS):
+                runs["local"].append(_timed_training(Path(tmp), f"local{r}", config, local))
+                runs["ray"].append(_timed_training(Path(tmp), f"ray{r}", ray_config, remote))
+        remote.close()
+        cpus = int(ray.cluster_resources().get("CPU", 0))
+    finally:
+        ray.shutdown()
+    overhead = [ry["wall_s"] / lo["wall_s"] - 1.0
+                for lo, ry in zip(runs["local"], runs["ray"], strict=True)]  # fmt: skip
+    return {
+        "directions": DIRECTIONS, "eval_episodes": EVAL_EPISODES,
+        "episode_seconds": EPISODE_SECONDS, "iterations": ITERATIONS, "repeats": REPEATS,
+        "workers": RAY_WORKERS, "cpus": cpus, "overhead": overhead,
+        "overhead_median": statistics.median(overhead),
+        **{f"{backend}_{key}": [t[key] for t in repeats]
+           for backend, repeats in runs.items()
+           for key in ("wall_s", "rollout_s", "transfer_s", "update_s", "bookkeeping_s")},
+        "sent_bytes": runs["ray"][-1]["sent_bytes"],
+        "received_bytes": runs["ray"][-1]["received_bytes"],
+    }  # fmt: skip
+
+
 def table(r: dict) -> str:
+    if "workers" in r:
+        return ray_table(r)
+
     def spread(values: list[float], fmt: str) -> str:
         return (f"{format(statistics.median(values), fmt)} "
                 f"[{format(min(values), fmt)} .. {format(max(values), fmt)}]")  # fmt: skip
@@ -82,3 +154,27 @@ def table(r: dict) -> str:
         f"  ARS ask + tell per iteration {spread(r['update_ms'], '.2f')} ms",
         f"  bookkeeping per iteration    {spread(r['bookkeeping_ms'], '.1f')} ms",
     ])  # fmt: skip
+
+
+def _spread(values: list[float], scale: float, fmt: str) -> str:
+    values = [scale * v for v in values]
+    return (f"{format(statistics.median(values), fmt)} "
+            f"[{format(min(values), fmt)} .. {format(max(values), fmt)}]")  # fmt: skip
+
+
+def ray_table(r: dict) -> str:
+    lines = [
+        f"Training iterations, local against Ray ({r['workers']} workers, local Ray instance "
+        f"of {r['cpus']} CPUs): {2 * r['directions']} perturbed + {r['eval_episodes']} "
+        f"evaluation episodes of {r['episode_seconds']} s, {r['iterations']} iterations after "
+        f"a warm-up x {r['repeats']} repeats (median [range]; a shared, loaded machine)",
+        f"  Ray overhead over local      {_spread(r['overhead'], 100, '+.1f')} %   "
+        "(target <= 10 %)",
+        "  per iteration (ms)           local                     ray",
+    ]
+    for part in ("wall", "rollout", "transfer", "update", "bookkeeping"):
+        lines.append(f"  {part:<28} {_spread(r[f'local_{part}_s'], 1e3, '.1f'):<25} "
+                     f"{_spread(r[f'ray_{part}_s'], 1e3, '.1f')}")  # fmt: skip
+    lines.append(f"  sent per iteration           {r['sent_bytes']} B (ARS state + episode "
+                 f"indices), received {r['received_bytes']} B")  # fmt: skip
+    return "\n".join(lines)

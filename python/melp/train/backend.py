@@ -194,6 +194,8 @@ class RayBackend:
                                                           self.pool.workers)]  # fmt: skip
         # Every actor builds its rollout now, before the first iteration's clock.
         self.control_dt = self.pool.map("control_dt", [(len(b),) for b in self.blocks])[0]
+        self.last: Evaluation | None = None
+        """The last iteration's evaluation (its timings and bytes)."""
 
     @property
     def retries(self) -> int:
@@ -210,7 +212,8 @@ class RayBackend:
         rollout_s = max(s.rollout_s for s in shares)
         sent = sum(len(pickle.dumps(job)) for job in jobs)
         received = sum(len(pickle.dumps(s)) for s in shares)
-        return Evaluation(result, rollout_s, wall - rollout_s, sent, received)
+        self.last = Evaluation(result, rollout_s, wall - rollout_s, sent, received)
+        return self.last
 
     def close(self) -> None:
         self.pool.close()

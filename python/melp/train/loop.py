@@ -172,15 +172,18 @@ class Trainer:
     # ------------------------------------------------------------ lifecycle
     @classmethod
     def start(cls, config: TrainConfig, out: str | Path, argv: Sequence[str],
-              log: TextIO | None = None) -> Trainer:  # fmt: skip
-        """A new run in ``out`` (which must be new or empty), at iteration 0."""
+              log: TextIO | None = None, backend: Backend | None = None) -> Trainer:  # fmt: skip
+        """A new run in ``out`` (which must be new or empty), at iteration 0; on
+        ``backend`` if given (it must be open for this config), else on a new one."""
         checkpoint = initial_checkpoint(config)  # validates before anything is written
-        backend = open_backend(config, checkpoint.scale)  # so does reaching the cluster
-        try:
+        opened = open_backend(config, checkpoint.scale) if backend is None else None
+        try:  # reaching the cluster (above) validates too, before anything is written
             run = RunDirectory.create(out)
         except BaseException:
-            backend.close()
+            if opened is not None:
+                opened.close()
             raise
+        backend = opened or backend
         write_atomic(run / CONFIG, config.to_toml())
         run.log_command(list(argv))
         (run / PROGRESS).write_text(",".join(PROGRESS_COLUMNS) + "\n")
