@@ -90,15 +90,15 @@ def test_shares_of_any_split_merge_to_the_one_batch_result():
 
 
 def test_without_ray_the_backend_says_how_to_install_it(tmp_path):
+    out = str(tmp_path / "run")
     code = ("import sys; sys.modules['ray'] = None; from melp.train.__main__ import main; "
-            f"sys.exit(main(['--backend', 'ray', '--out', {str(tmp_path / 'run')!r}]))")  # fmt: skip
+            f"sys.exit(main(['--backend', 'ray', '--out', {out!r}]))")  # fmt: skip
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and 'pip install -e ".[ray]"' in result.stderr
     assert not (tmp_path / "run").exists()
 
 
-@pytest.mark.slow
 def test_ray_with_one_two_and_three_workers_gives_the_local_policy_bytes(
     tmp_path, ray_address, local_run
 ):
@@ -112,7 +112,6 @@ def test_ray_with_one_two_and_three_workers_gives_the_local_policy_bytes(
         assert Checkpoint.from_json((out / CHECKPOINT).read_text()).ars.to_json() == state
 
 
-@pytest.mark.slow
 def test_a_killed_worker_is_replaced_and_the_result_is_unchanged(tmp_path, ray_address, local_run):
     log = io.StringIO()
     trainer = Trainer.start(tiny_config(backend="ray", workers=2), tmp_path / "run", ["test"],
@@ -133,7 +132,6 @@ def test_a_killed_worker_is_replaced_and_the_result_is_unchanged(tmp_path, ray_a
     assert "| retries 2 |" in log.getvalue().splitlines()[-1]
 
 
-@pytest.mark.slow
 def test_resume_across_backends_gives_the_same_bytes(tmp_path, ray_address, local_run):
     train(tmp_path / "a", iterations=1)  # local, then Ray
     trainer = Trainer.resume(tmp_path / "a", ["test"], log=io.StringIO(), iterations=2,
@@ -152,7 +150,6 @@ def test_resume_across_backends_gives_the_same_bytes(tmp_path, ray_address, loca
     assert (tmp_path / "b" / "policy.json").read_bytes() == reference
 
 
-@pytest.mark.slow
 def test_ctrl_c_stops_the_workers_and_leaves_a_resumable_checkpoint(tmp_path, ray_address):
     import ray
 
