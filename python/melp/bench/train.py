@@ -55,12 +55,12 @@ def _one_training(root: Path, repeat: int, threads: int) -> dict[str, float]:
     return dict(trainer.totals)
 
 
-def run(threads: int = 0, backend: str = "local") -> dict:
+def run(repeats: int = REPEATS, threads: int = 0, backend: str = "local") -> dict:
     if backend == "ray":
-        return run_ray()
-    repeats = []
+        return run_ray(repeats)
+    n_repeats, repeats = repeats, []
     with tempfile.TemporaryDirectory() as tmp:
-        for r in range(REPEATS):
+        for r in range(n_repeats):
             repeats.append(_one_training(Path(tmp), r, threads))
     shares = [(t["update_s"] + t["bookkeeping_s"]) / sum(t.values()) for t in repeats]
 
@@ -72,7 +72,7 @@ def run(threads: int = 0, backend: str = "local") -> dict:
         "eval_episodes": EVAL_EPISODES,
         "episode_seconds": EPISODE_SECONDS,
         "iterations": ITERATIONS,
-        "repeats": REPEATS,
+        "repeats": n_repeats,
         "overhead_share": shares,
         "overhead_share_median": statistics.median(shares),
         "rollout_ms": per_iteration_ms("rollout_s"),
@@ -97,7 +97,7 @@ def _timed_training(root: Path, name: str, config, backend) -> dict[str, float]:
     return {**per, "wall_s": sum(per.values()), "sent_bytes": sent, "received_bytes": received}
 
 
-def run_ray() -> dict:
+def run_ray(repeats: int = REPEATS) -> dict:
     """Local against Ray with RAY_WORKERS actors, alternating, on one Ray instance."""
     from melp.cluster import require_ray
     from melp.train.backend import LocalBackend, RayBackend
@@ -115,7 +115,7 @@ def run_ray() -> dict:
         local, remote = LocalBackend(config, scale), RayBackend(ray_config, scale)
         runs: dict[str, list[dict[str, float]]] = {"local": [], "ray": []}
         with tempfile.TemporaryDirectory() as tmp:
-            for r in range(REPEATS):
+            for r in range(repeats):
                 runs["local"].append(_timed_training(Path(tmp), f"local{r}", config, local))
                 runs["ray"].append(_timed_training(Path(tmp), f"ray{r}", ray_config, remote))
         remote.close()
@@ -126,7 +126,7 @@ def run_ray() -> dict:
                 for lo, ry in zip(runs["local"], runs["ray"], strict=True)]  # fmt: skip
     return {
         "directions": DIRECTIONS, "eval_episodes": EVAL_EPISODES,
-        "episode_seconds": EPISODE_SECONDS, "iterations": ITERATIONS, "repeats": REPEATS,
+        "episode_seconds": EPISODE_SECONDS, "iterations": ITERATIONS, "repeats": repeats,
         "workers": RAY_WORKERS, "cpus": cpus, "overhead": overhead,
         "overhead_median": statistics.median(overhead),
         **{f"{backend}_{key}": [t[key] for t in repeats]

@@ -18,6 +18,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from melp._core import MIRROR_AXIAL_SIGN, MIRROR_HINGE_SIGN, MIRROR_POLAR_SIGN
+
 from . import figures as fig
 from .figures import Joint, Link, Shape
 
@@ -79,14 +81,20 @@ _VISUAL_RGBA = (0.9, 0.5, 0.1, 1.0)
 # --- mirroring --------------------------------------------------------------
 
 
+# The signs are the core's (digit_control::mirror): the one statement of the mirror.
+_POLAR = tuple(MIRROR_POLAR_SIGN)
+_AXIAL = tuple(MIRROR_AXIAL_SIGN)
+
+
 def _flip(v: tuple[float, ...]) -> tuple[float, float, float]:
-    """Mirror a point or direction in the x-z plane: negate y."""
-    return (v[0], -v[1], v[2])
+    """Mirror a point or direction in the x-z plane: negate y (a polar vector)."""
+    return (_POLAR[0] * v[0], _POLAR[1] * v[1], _POLAR[2] * v[2])
 
 
 def _flip_euler(e: tuple[float, ...]) -> tuple[float, float, float]:
-    """Mirror an x-y-z Euler rotation R into S R S with S = diag(1, -1, 1)."""
-    return (-e[0], e[1], -e[2])
+    """Mirror an x-y-z Euler rotation R into S R S with S = diag(1, -1, 1): the
+    angles change as an axial vector does."""
+    return (_AXIAL[0] * e[0], _AXIAL[1] * e[1], _AXIAL[2] * e[2])
 
 
 def mirrored(link: Link) -> Link:
@@ -102,7 +110,9 @@ def mirrored(link: Link) -> Link:
         joint = dataclasses.replace(
             joint,
             axis=_flip(joint.axis),
-            range_deg=None if lo_hi is None else (-lo_hi[1], -lo_hi[0]),
+            range_deg=None
+            if lo_hi is None
+            else tuple(sorted(MIRROR_HINGE_SIGN * v for v in lo_hi)),
         )
     ixx, iyy, izz, ixy, ixz, iyz = link.inertia
     return dataclasses.replace(
@@ -110,7 +120,14 @@ def mirrored(link: Link) -> Link:
         pos=_flip(link.pos),
         euler=_flip_euler(link.euler),
         com=_flip(link.com),
-        inertia=(ixx, iyy, izz, -ixy, ixz, -iyz),
+        inertia=(
+            ixx,
+            iyy,
+            izz,
+            _POLAR[0] * _POLAR[1] * ixy,
+            _POLAR[0] * _POLAR[2] * ixz,
+            _POLAR[1] * _POLAR[2] * iyz,
+        ),  # S I S
         joint=joint,
         shapes=tuple(
             dataclasses.replace(s, pos=_flip(s.pos), euler=_flip_euler(s.euler))
@@ -275,20 +292,37 @@ def _quat(euler_deg: tuple[float, ...]) -> np.ndarray:
     return quat
 
 
+def _foot_box(side: str) -> tuple[np.ndarray, np.ndarray, tuple[float, ...]]:
+    """The foot box of ``side`` in the toe-roll frame: centre (m), rotation
+    matrix (box axes as columns) and half-sizes (m)."""
+    box = fig.FOOT_BOX
+    if side == "right":
+        box = dataclasses.replace(box, pos=_flip(box.pos), euler=_flip_euler(box.euler))
+    rotation = np.zeros(9)
+    mujoco.mju_quat2Mat(rotation, _quat(box.euler))
+    return np.array(box.pos), rotation.reshape(3, 3), box.size
+
+
 def _sole_frame(side: str) -> tuple[np.ndarray, np.ndarray]:
     """Sole-centre position (m) and orientation quaternion in the toe-roll frame.
 
     The sole is the -z face of the foot box; the frame has the orientation of
     the reference's ``foot`` marker body (x forward along the foot, z normal).
     """
-    box, foot = fig.FOOT_BOX, fig.FOOT_MARKER
-    if side == "right":
-        box = dataclasses.replace(box, pos=_flip(box.pos), euler=_flip_euler(box.euler))
-        foot = mirrored(foot)
-    box_rot = np.zeros(9)
-    mujoco.mju_quat2Mat(box_rot, _quat(box.euler))
-    centre = np.array(box.pos) - box_rot.reshape(3, 3)[:, 2] * box.size[2]
-    return centre, _quat(foot.euler)
+    centre, rotation, size = _foot_box(side)
+    foot = fig.FOOT_MARKER if side == "left" else mirrored(fig.FOOT_MARKER)
+    return centre - rotation[:, 2] * size[2], _quat(foot.euler)
+
+
+def sole_corners(side: str = "left") -> np.ndarray:
+    """The four corners of a sole (the -z face of the foot box), (4, 3), in
+    metres in the toe-roll body's frame, the same in both models. The phase
+    controller finds a foot's height above the ground from them."""
+    if side not in SIDES:
+        raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+    centre, rotation, (sx, sy, sz) = _foot_box(side)
+    face = np.array([[x, y, -sz] for x in (-sx, sx) for y in (-sy, sy)])
+    return centre + face @ rotation.T
 
 
 def _check_required(spec: mujoco.MjSpec, source: str) -> None:

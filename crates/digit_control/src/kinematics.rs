@@ -1,7 +1,7 @@
 //! Leg kinematics of Digit for the phase controller: the foot position of
-//! a leg as a function of its four motor joints, its inverse (a few
-//! microseconds, allocation-free, deterministic) and the ankle
-//! transmission from desired toe angles to toe-motor targets.
+//! a leg as a function of its four motor joints and its inverse (a few
+//! microseconds, allocation-free, deterministic). The ankle transmission
+//! is in [`crate::ankle`].
 //!
 //! # The leg as a serial chain
 //! [`LegKinematics`] describes the **left** leg, in the frame of the base
@@ -30,18 +30,20 @@
 //!
 //! # Mirroring (the right leg)
 //! Digit's right limbs are the left ones mirrored in the base's x-z plane
+//! ([`crate::mirror`])
 //! (`S = diag(1, -1, 1)`): positions `S p`, orientations `S R S`, joint
 //! axes `S a`. A rotation mirrors as `S rot(a, θ) S = rot(S a, -θ)` (S is a
 //! reflection, det S = -1), so a right joint at angle `-θ` is the mirror
 //! image of the left joint at `θ`. Hence, for the right leg,
 //! `foot_right(q) = mirror_target(foot_left(mirror_joints(q)))` with
 //! [`mirror_target`]`(p) = [x, -y, z]` and [`mirror_joints`]`(q) = -q`
-//! (every joint, the hip yaw included). The same holds for the ankle:
-//! `[A, B]_right(pitch, roll) = -[A, B]_left(-pitch, -roll)` (toe-A stays
-//! toe-A). The `*_for(Side, ..)` methods apply it.
+//! (every joint, the hip yaw included). The same holds for the ankle
+//! ([`crate::ankle`]). The `*_for(Side, ..)` methods apply it.
 
-use crate::error::{finite, MelpError, Result};
+use crate::mirror::HINGE_SIGN;
+pub use crate::mirror::{mirror_joints, mirror_target};
 use nalgebra::{Matrix3, Quaternion, Rotation3, Unit, UnitQuaternion, Vector3};
+use slip_core::error::{finite, MelpError, Result};
 
 /// Number of bodies in the leg chain (hip-roll ... toe-roll).
 pub const CHAIN_BODIES: usize = 8;
@@ -58,8 +60,6 @@ pub const IK_MAX_ITERATIONS: usize = 30;
 const IK_MAX_STEP: f64 = 0.5;
 /// Most coefficients of the tarsus polynomial (degree 15).
 pub const MAX_TARSUS_COEFFICIENTS: usize = 16;
-/// Highest total degree of the ankle-transmission polynomial.
-pub const MAX_ANKLE_DEGREE: usize = 8;
 
 /// Which leg. Descriptions are of the left leg; the right one is its
 /// mirror image (see the module docs).
@@ -67,20 +67,6 @@ pub const MAX_ANKLE_DEGREE: usize = 8;
 pub enum Side {
     Left,
     Right,
-}
-
-/// The mirror image `[x, -y, z]` of a point in the base's x-z plane: a
-/// right-foot target as the left-leg target it mirrors (and back).
-pub fn mirror_target(p: &[f64; 3]) -> [f64; 3] {
-    [p[0], -p[1], p[2]]
-}
-
-/// The joint angles of the mirror-image limb: `-q`, every entry (right
-/// joint angles are the negatives of the mirrored left ones in Digit's
-/// model). Works for leg joints `[roll, yaw, pitch, knee]` and for ankle
-/// pairs alike.
-pub fn mirror_joints<const N: usize>(q: &[f64; N]) -> [f64; N] {
-    q.map(|v| -v)
 }
 
 /// The numbers of a left leg's chain, in SI units and radians.
@@ -230,6 +216,33 @@ impl LegKinematics {
         p.into()
     }
 
+    /// Points fixed to the toe-roll (last) body, given in its frame (m), in
+    /// the base frame (m) of the left leg with all eight chain joints at
+    /// `angles`: the corners of the sole, say.
+    pub fn chain_points<const N: usize>(
+        &self,
+        angles: &[f64; CHAIN_BODIES],
+        points: &[[f64; 3]; N],
+    ) -> [[f64; 3]; N] {
+        let (origin, rotation) = self.last_frame(angles);
+        points.map(|p| (origin + rotation * Vector3::from(p)).into())
+    }
+
+    /// Origin and orientation of the toe-roll body in the base frame.
+    fn last_frame(&self, angles: &[f64; CHAIN_BODIES]) -> (Vector3<f64>, Matrix3<f64>) {
+        let mut rotation = Matrix3::identity();
+        let mut origin = Vector3::zeros();
+        let bodies = self.positions.iter().zip(&self.rotations).zip(&self.axes);
+        for (((position, turn), axis), &angle) in bodies.zip(angles) {
+            origin += rotation * position;
+            rotation *= turn;
+            if angle != 0.0 {
+                rotation *= Rotation3::from_axis_angle(axis, angle).matrix();
+            }
+        }
+        (origin, rotation)
+    }
+
     /// Sole position, joint origins and world joint axes for `angles`.
     fn chain(
         &self,
@@ -375,7 +388,11 @@ impl LegKinematics {
         match side {
             Side::Left => self.inverse(target, hip_yaw, guess),
             Side::Right => {
-                let s = self.inverse(&mirror_target(target), -hip_yaw, &mirror_joints(guess));
+                let s = self.inverse(
+                    &mirror_target(target),
+                    HINGE_SIGN * hip_yaw,
+                    &mirror_joints(guess),
+                );
                 IkSolution {
                     q: mirror_joints(&s.q),
                     ..s
@@ -385,160 +402,10 @@ impl LegKinematics {
     }
 }
 
-/// Number of monomials of total degree `<= degree` in two variables.
-pub const fn ankle_terms(degree: usize) -> usize {
-    (degree + 1) * (degree + 2) / 2
-}
-
-/// The left ankle's transmission: desired toe pitch and roll (rad) to
-/// toe-A and toe-B motor joint targets (rad), a polynomial of total degree
-/// `d` in two variables fitted to the closed-chain model.
-///
-/// Coefficient row `t` multiplies monomial `t` in the order
-/// `1, p, r, p², p r, r², p³, p² r, p r², r³, ...` (for each total degree
-/// `k = 0..=d`, `p^(k-j) r^j` for `j = 0..=k`), with `p` the pitch and `r`
-/// the roll; column 0 gives toe-A, column 1 toe-B. Inputs are clamped to
-/// the fitted box `pitch_range` × `roll_range` first.
-#[derive(Debug, Clone, PartialEq)]
-pub struct AnkleTransmission {
-    degree: usize,
-    coefficients: Vec<[f64; 2]>,
-    pitch_range: [f64; 2],
-    roll_range: [f64; 2],
-}
-
-fn range(name: &'static str, r: [f64; 2]) -> Result<[f64; 2]> {
-    finite(name, &r)?;
-    if r[0] > r[1] {
-        return Err(invalid(name, format!("lo {} > hi {}", r[0], r[1])));
-    }
-    Ok(r)
-}
-
-impl AnkleTransmission {
-    /// Checks and stores the fit: `coefficients` has `(d+1)(d+2)/2` rows
-    /// for a total degree `d <= MAX_ANKLE_DEGREE`, all finite; each range
-    /// is finite with `lo <= hi`.
-    pub fn new(
-        coefficients: Vec<[f64; 2]>,
-        pitch_range: [f64; 2],
-        roll_range: [f64; 2],
-    ) -> Result<Self> {
-        let degree = (0..=MAX_ANKLE_DEGREE).find(|&d| ankle_terms(d) == coefficients.len());
-        let Some(degree) = degree else {
-            return Err(invalid(
-                "coefficients",
-                format!(
-                    "needs (d+1)(d+2)/2 rows for a degree d <= {MAX_ANKLE_DEGREE} (1, 3, 6, 10, 15, ...), got {}",
-                    coefficients.len()
-                ),
-            ));
-        };
-        finite("coefficients", coefficients.as_flattened())?;
-        Ok(Self {
-            degree,
-            coefficients,
-            pitch_range: range("pitch_range", pitch_range)?,
-            roll_range: range("roll_range", roll_range)?,
-        })
-    }
-
-    /// Total degree of the polynomial.
-    pub fn degree(&self) -> usize {
-        self.degree
-    }
-
-    /// The coefficient rows (see the type's docs for the order).
-    pub fn coefficients(&self) -> &[[f64; 2]] {
-        &self.coefficients
-    }
-
-    /// `pitch_range` and `roll_range` (rad).
-    pub fn domain(&self) -> ([f64; 2], [f64; 2]) {
-        (self.pitch_range, self.roll_range)
-    }
-
-    /// `[toe_A, toe_B]` motor joint targets (rad) of the left ankle for toe
-    /// pitch `pitch` and roll `roll` (rad). Allocation-free.
-    pub fn motor_targets(&self, pitch: f64, roll: f64) -> [f64; 2] {
-        let p = pitch.clamp(self.pitch_range[0], self.pitch_range[1]);
-        let r = roll.clamp(self.roll_range[0], self.roll_range[1]);
-        let mut p_pow = [1.0; MAX_ANKLE_DEGREE + 1];
-        let mut r_pow = [1.0; MAX_ANKLE_DEGREE + 1];
-        for k in 1..=self.degree {
-            p_pow[k] = p_pow[k - 1] * p;
-            r_pow[k] = r_pow[k - 1] * r;
-        }
-        let mut out = [0.0; 2];
-        let mut t = 0;
-        for k in 0..=self.degree {
-            for j in 0..=k {
-                let monomial = p_pow[k - j] * r_pow[j];
-                out[0] += self.coefficients[t][0] * monomial;
-                out[1] += self.coefficients[t][1] * monomial;
-                t += 1;
-            }
-        }
-        out
-    }
-
-    /// [`motor_targets`](Self::motor_targets) of either ankle, in that
-    /// leg's own joint angles: the right one is `-T(-pitch, -roll)`.
-    pub fn motor_targets_for(&self, side: Side, pitch: f64, roll: f64) -> [f64; 2] {
-        match side {
-            Side::Left => self.motor_targets(pitch, roll),
-            Side::Right => mirror_joints(&self.motor_targets(-pitch, -roll)),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::f64::consts::FRAC_1_SQRT_2;
-
-    /// A synthetic leg: roll about x, yaw about z, pitch about y, then the
-    /// knee body turned -90° about x so that its z axis (the knee, shin,
-    /// tarsus and toe-pitch axis) is the base's y and its y axis points
-    /// down; a tarsus coupled to the knee, a foot pointing forward.
-    fn synthetic() -> LegDescription {
-        let identity = [1.0, 0.0, 0.0, 0.0];
-        LegDescription {
-            positions: vec![
-                [0.0, 0.1, 0.0],
-                [0.0, 0.0, -0.05],
-                [0.0, 0.0, -0.05],
-                [0.0, 0.0, -0.05],
-                [0.0, 0.05, 0.0],
-                [0.0, 0.4, 0.0],
-                [0.0, 0.4, 0.0],
-                [0.0, 0.0, 0.0],
-            ],
-            quaternions: vec![
-                identity,
-                identity,
-                identity,
-                [FRAC_1_SQRT_2, -FRAC_1_SQRT_2, 0.0, 0.0],
-                identity,
-                identity,
-                identity,
-                identity,
-            ],
-            axes: vec![
-                [1.0, 0.0, 0.0],
-                [0.0, 0.0, 1.0],
-                [0.0, 1.0, 0.0],
-                [0.0, 0.0, 1.0],
-                [0.0, 0.0, 1.0],
-                [0.0, 0.0, 2.0], // normalized on construction
-                [0.0, 0.0, 1.0],
-                [1.0, 0.0, 0.0],
-            ],
-            sole: [0.05, 0.03, 0.0],
-            tarsus: vec![0.0, -0.9, 0.05, 0.02],
-            ranges: vec![[-1.0, 1.0], [-0.7, 0.7], [-1.0, 1.5], [-1.3, 0.9]],
-        }
-    }
+    use crate::testing::leg_description as synthetic;
 
     fn leg() -> LegKinematics {
         LegKinematics::new(synthetic()).unwrap()
@@ -553,6 +420,17 @@ mod tests {
         let p = leg().foot_position(&[0.0; 4]);
         let expected = [0.05, 0.1, -(0.05 * 4.0 + 0.8 + 0.03)];
         assert!(distance(&p, &expected) < 1e-12, "{p:?}");
+    }
+
+    #[test]
+    fn chain_points_move_with_the_toe_roll_body_like_the_sole() {
+        let leg = leg();
+        let angles = [0.2, -0.1, 0.4, -0.7, 0.05, 0.6, -0.3, 0.2];
+        let sole = leg.chain_position(&angles);
+        let [p, q] = leg.chain_points(&angles, &[synthetic().sole, [0.15, 0.03, 0.0]]);
+        assert!(distance(&p, &sole) < 1e-12, "{p:?} {sole:?}");
+        // A point 0.1 m along the toe-roll body's x stays 0.1 m from the sole.
+        assert!((distance(&q, &sole) - 0.1).abs() < 1e-12, "{q:?}");
     }
 
     #[test]
@@ -672,56 +550,6 @@ mod tests {
         assert!(matches!(
             LegKinematics::new(d),
             Err(MelpError::NonFinite { name: "sole", .. })
-        ));
-    }
-
-    #[test]
-    fn ankle_polynomial_follows_the_documented_monomial_order() {
-        // A = 0.1 + p + 2 r + 3 p r ;  B = -r + 0.5 p^2 + r^3
-        let mut c = vec![[0.0; 2]; ankle_terms(3)];
-        c[0][0] = 0.1;
-        c[1][0] = 1.0;
-        c[2][0] = 2.0;
-        c[4][0] = 3.0;
-        c[2][1] = -1.0;
-        c[3][1] = 0.5;
-        c[9][1] = 1.0;
-        let t = AnkleTransmission::new(c, [-1.0, 1.0], [-1.0, 1.0]).unwrap();
-        assert_eq!(t.degree(), 3);
-        let (p, r) = (0.3, -0.2);
-        let [a, b] = t.motor_targets(p, r);
-        assert!((a - (0.1 + p + 2.0 * r + 3.0 * p * r)).abs() < 1e-15);
-        assert!((b - (-r + 0.5 * p * p + r * r * r)).abs() < 1e-15);
-        assert_eq!(t.motor_targets_for(Side::Right, -p, -r), [-a, -b]);
-        // clamped to the box
-        assert_eq!(t.motor_targets(5.0, r), t.motor_targets(1.0, r));
-    }
-
-    #[test]
-    fn bad_ankle_fits_name_the_argument() {
-        let err = AnkleTransmission::new(vec![[0.0; 2]; 7], [-1.0, 1.0], [-1.0, 1.0]);
-        assert!(matches!(
-            err,
-            Err(MelpError::Invalid {
-                name: "coefficients",
-                ..
-            })
-        ));
-        let err = AnkleTransmission::new(vec![[0.0; 2]; 6], [1.0, -1.0], [-1.0, 1.0]);
-        assert!(matches!(
-            err,
-            Err(MelpError::Invalid {
-                name: "pitch_range",
-                ..
-            })
-        ));
-        let err = AnkleTransmission::new(vec![[0.0; 2]; 6], [-1.0, 1.0], [f64::NAN, 1.0]);
-        assert!(matches!(
-            err,
-            Err(MelpError::NonFinite {
-                name: "roll_range",
-                ..
-            })
         ));
     }
 }

@@ -1,0 +1,309 @@
+//! The phase machine: stance or flight, from the simulator's state.
+//!
+//! Touchdown ([`TouchdownRule`]) when a shin spring compresses past
+//! `touchdown_deflection` and, by default, that leg's sole is near the
+//! ground: its lowest corner (from the leg's kinematics) less than
+//! `touchdown_clearance` above the ground height found at the last
+//! touchdown. The spring alone cannot tell a landing from a swing: a leg
+//! swinging in flight flexes it as much as a landing does, and the
+//! warm start at 0.2 m/s touched down in mid-air 7 times in 11 on the
+//! spring alone (`python -m melp.digit.contacts --paper`). Liftoff when the hop's point ([`crate::reference::SlipOrigin`])
+//! is back at its touchdown height, rising, and both shin springs are
+//! unloaded (below `liftoff_deflection`): the paper's test, which also
+//! keeps a short skip of the feet late in a stance inside that stance
+//! rather than starting a new hop. Neither counts before `min_phase_time`
+//! in the current phase. A touchdown closes the last hop (its mean
+//! velocity) and plans the next one ([`crate::reference`]); the start of an
+//! episode is a touchdown too.
+
+use crate::config::ControllerConfig;
+use crate::frames::{to_heading, Base};
+use crate::kinematics::LegKinematics;
+use crate::layout::{RobotLayout, LEG_SIGN, SHIN};
+use crate::reference::{self, slip_point};
+use crate::simulation::Simulation;
+use serde::{Deserialize, Serialize};
+
+/// Stance or flight.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Phase {
+    Stance,
+    Flight,
+}
+
+/// Which test marks a touchdown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TouchdownRule {
+    /// The paper's (section II.C): a shin spring compressed past
+    /// `touchdown_deflection`.
+    ShinSpring,
+    /// The paper's test on a leg whose sole is near the ground: its lowest
+    /// corner less than `touchdown_clearance` above the ground height.
+    ShinSpringNearGround,
+}
+
+/// A touchdown: closes the last hop (unless `first`, the start of an
+/// episode) and plans the next one from the state; `ground_height` (m,
+/// world) is the lowest sole corner now.
+pub(crate) fn touchdown(
+    config: &ControllerConfig,
+    layout: &RobotLayout,
+    sim: &mut Simulation,
+    base: &Base,
+    feet: &[[f64; 3]; 2],
+    ground_height: f64,
+    first: bool,
+) {
+    let (point, _) = slip_point(config, base);
+    if !first {
+        let hop_time = sim.time - sim.touchdown_time;
+        let x = sim.in_hop_frame(&point)[0];
+        if hop_time > 0.0 {
+            sim.hop_velocity = (x - sim.touchdown_x) / hop_time;
+        }
+        sim.touchdowns += 1;
+    }
+    let command = sim.schedule.at(sim.time - sim.schedule_start);
+    sim.origin = reference::midpoint(feet);
+    sim.origin_yaw = base.yaw;
+    sim.touchdown_time = sim.time;
+    sim.phase = Phase::Stance;
+    sim.phase_start = sim.time;
+    sim.ground_height = ground_height;
+    let relative = sim.in_hop_frame(&point);
+    sim.touchdown_x = relative[0];
+    sim.touchdown_height = relative[2];
+    sim.reference = reference::plan(
+        config,
+        layout,
+        &relative,
+        command.heading_velocity,
+        sim.action[13],
+    );
+    if first {
+        sim.stance_duration = if sim.reference.liftoff_time.is_finite() {
+            sim.reference.liftoff_time
+        } else {
+            0.3
+        };
+    }
+}
+
+/// The compression (rad) of each shin spring: its deflection toward
+/// loading (negative shin angle in the left leg's convention). After
+/// liftoff a spring swings past its rest angle the other way, which is not
+/// a load.
+fn shin_compressions(layout: &RobotLayout, sim: &Simulation) -> [f64; 2] {
+    std::array::from_fn(|leg| -LEG_SIGN[leg] * sim.qpos[layout.legs[leg].qpos[SHIN]])
+}
+
+/// Whether a leg with this spring `compression` (rad) and its sole's
+/// lowest corner `clearance` (m) above the ground has landed.
+fn landed(config: &ControllerConfig, compression: f64, clearance: f64) -> bool {
+    let near_ground = match config.touchdown_rule {
+        TouchdownRule::ShinSpring => true,
+        TouchdownRule::ShinSpringNearGround => clearance < config.touchdown_clearance,
+    };
+    compression > config.touchdown_deflection && near_ground
+}
+
+/// Advances the phase of `sim` from its current state (see the module docs).
+pub(crate) fn update(
+    config: &ControllerConfig,
+    legs: &LegKinematics,
+    layout: &RobotLayout,
+    sim: &mut Simulation,
+    base: &Base,
+) {
+    let in_phase = sim.time - sim.phase_start;
+    if in_phase < config.min_phase_time {
+        return;
+    }
+    match sim.phase {
+        Phase::Stance => {
+            let (point, velocity) = slip_point(config, base);
+            let height = sim.in_hop_frame(&point)[2];
+            let unloaded = shin_compressions(layout, sim)
+                .iter()
+                .all(|&c| c < config.liftoff_deflection);
+            if height >= sim.touchdown_height && velocity[2] > 0.0 && unloaded {
+                sim.phase = Phase::Flight;
+                sim.phase_start = sim.time;
+                sim.stance_duration = in_phase;
+                let feet = sim.feet_world(legs, layout, base);
+                for (leg, foot) in feet.iter().enumerate() {
+                    let d: [f64; 3] = std::array::from_fn(|i| foot[i] - base.position[i]);
+                    sim.liftoff_foot_x[leg] = to_heading(base.yaw, &d)[0];
+                }
+            }
+        }
+        Phase::Flight => {
+            let compression = shin_compressions(layout, sim);
+            let soles = sim.sole_heights(legs, layout, base);
+            if (0..2).any(|leg| landed(config, compression[leg], soles[leg] - sim.ground_height)) {
+                let (feet, ground) = (sim.feet_world(legs, layout, base), soles[0].min(soles[1]));
+                touchdown(config, layout, sim, base, &feet, ground, false);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::Command;
+    use crate::testing::{controller, observe1, standing, start, LEFT_QPOS, RIGHT_QPOS};
+
+    /// Control steps of the shortest phase (default configuration).
+    const MIN_STEPS: usize = 50;
+
+    /// The standing robot raised by 3 cm and rising at 0.5 m/s: above its
+    /// touchdown height, springs unloaded.
+    fn rising() -> (Vec<f64>, Vec<f64>) {
+        let (mut q, mut v) = standing();
+        q[2] += 0.03;
+        v[2] = 0.5;
+        (q, v)
+    }
+
+    /// Steps of `(q, v)` until the phase changes (or `limit`), counted from 1.
+    fn steps_until_change(
+        c: &mut crate::BatchController,
+        q: &[f64],
+        v: &[f64],
+        from: Phase,
+        limit: usize,
+    ) -> Option<usize> {
+        (1..=limit).find(|_| observe1(c, q, v).phase != from)
+    }
+
+    #[test]
+    fn liftoff_comes_once_the_stance_is_min_phase_time_old() {
+        let mut c = controller(1);
+        let (q0, v0) = standing();
+        assert_eq!(
+            start(&mut c, &[&q0], &[&v0], &[Command::default()])[0].phase,
+            Phase::Stance
+        );
+        let (q, v) = rising();
+        let step = steps_until_change(&mut c, &q, &v, Phase::Stance, 200).unwrap();
+        assert!((MIN_STEPS..=MIN_STEPS + 1).contains(&step), "{step}");
+    }
+
+    #[test]
+    fn no_liftoff_while_falling_loaded_or_below_the_touchdown_height() {
+        let (falling, loaded, low) = {
+            let (q, mut v) = rising();
+            v[2] = -0.5;
+            let falling = (q, v);
+            let (mut q, v) = rising();
+            q[LEFT_QPOS + SHIN] = -0.02; // the left spring compressed
+            let loaded = (q, v);
+            let (mut q, v) = rising();
+            q[2] -= 0.04;
+            (falling, loaded, (q, v))
+        };
+        for (name, (q, v)) in [("falling", falling), ("loaded", loaded), ("low", low)] {
+            let mut c = controller(1);
+            let (q0, v0) = standing();
+            start(&mut c, &[&q0], &[&v0], &[Command::default()]);
+            assert_eq!(
+                steps_until_change(&mut c, &q, &v, Phase::Stance, 200),
+                None,
+                "{name}"
+            );
+        }
+    }
+
+    #[test]
+    fn touchdown_after_flight_closes_the_hop_and_plans_the_next() {
+        let mut c = controller(1);
+        let (q0, v0) = standing();
+        let command = Command {
+            heading_velocity: 0.3,
+            ..Command::default()
+        };
+        let first = start(&mut c, &[&q0], &[&v0], &[command]).remove(0);
+        let (q, v) = rising();
+        let liftoff = steps_until_change(&mut c, &q, &v, Phase::Stance, 200).unwrap();
+        // A spring swinging past rest the other way is no load.
+        let (mut swing, v) = rising();
+        swing[LEFT_QPOS + SHIN] = 0.02;
+        assert_eq!(
+            steps_until_change(&mut c, &swing, &v, Phase::Flight, 10),
+            None
+        );
+        // The right spring compressed, the base 0.1 m further on: touchdown,
+        // but not before the flight is MIN_STEPS old.
+        // (back at the standing height: the sole is near the ground)
+        let (mut landed, v) = rising();
+        landed[0] += 0.1;
+        landed[2] -= 0.03;
+        landed[RIGHT_QPOS + SHIN] = 0.02; // right-leg convention: positive is loading
+        let step = steps_until_change(&mut c, &landed, &v, Phase::Flight, 200).unwrap();
+        assert_eq!(step, MIN_STEPS - 10, "counted from liftoff");
+        let report = observe1(&mut c, &landed, &v);
+        assert_eq!((report.phase, report.touchdowns), (Phase::Stance, 1));
+        let hop_time = report.time - 1e-3 - 0.0; // the touchdown came one step earlier
+        let expected_velocity = 0.1 / hop_time;
+        let hop_velocity_error = report.observation[11];
+        assert!(
+            (hop_velocity_error - (0.3 - expected_velocity)).abs() < 1e-9,
+            "{hop_velocity_error} vs {}",
+            0.3 - expected_velocity
+        );
+        // The new reference starts at the touchdown, from the new base.
+        assert!(
+            (report.reference[0] - 1e-3).abs() < 1e-12,
+            "{:?}",
+            report.reference
+        );
+        assert_ne!(report.reference[1], first.reference[1]);
+        assert!(liftoff >= MIN_STEPS);
+    }
+}
+
+#[cfg(test)]
+mod touchdown_tests {
+    use super::*;
+
+    fn config(touchdown_rule: TouchdownRule) -> ControllerConfig {
+        ControllerConfig {
+            touchdown_rule,
+            ..ControllerConfig::default()
+        }
+    }
+
+    #[test]
+    fn a_compressed_spring_high_above_the_ground_is_a_swing_not_a_landing() {
+        let c = config(TouchdownRule::ShinSpringNearGround);
+        let compressed = 10.0 * c.touchdown_deflection;
+        assert!(!landed(&c, compressed, 0.05), "5 cm up");
+        assert!(!landed(&c, compressed, c.touchdown_clearance + 1e-6));
+        assert!(landed(&c, compressed, c.touchdown_clearance - 1e-6));
+        assert!(
+            landed(&c, compressed, -0.001),
+            "sole pressed into the ground"
+        );
+    }
+
+    #[test]
+    fn a_sole_on_the_ground_lands_only_once_its_spring_compresses() {
+        let c = config(TouchdownRule::ShinSpringNearGround);
+        assert!(!landed(&c, 0.0, 0.0));
+        assert!(!landed(&c, 0.5 * c.touchdown_deflection, 0.0));
+        assert!(
+            !landed(&c, -10.0 * c.touchdown_deflection, 0.0),
+            "extension"
+        );
+        assert!(landed(&c, 1.5 * c.touchdown_deflection, 0.0));
+    }
+
+    #[test]
+    fn the_papers_rule_takes_any_compression_for_a_landing() {
+        let c = config(TouchdownRule::ShinSpring);
+        assert!(landed(&c, 1.5 * c.touchdown_deflection, 0.5), "50 cm up");
+        assert!(!landed(&c, 0.5 * c.touchdown_deflection, 0.0));
+    }
+}
