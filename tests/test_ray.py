@@ -197,3 +197,19 @@ def test_a_cluster_without_cpus_is_a_one_line_error(ray_address, monkeypatch):
     with pytest.raises(ClusterError, match="has no workers"):
         WorkerPool(IterationRunner, (tiny_config(), None), address="")
     assert ray.is_initialized()  # a pool that joined a running instance leaves it running
+
+
+def test_eval_trials_on_ray_give_the_local_records(ray_address):
+    from melp.cluster import WorkerPool
+    from melp.eval.controllers import resolve_controller
+    from melp.eval.trials import Trial, TrialRunner, run_trials
+
+    controller = resolve_controller("initial")
+    trials = [Trial.make((v, 0.0, 0.0), world, seed=s) for v in (0.0, 0.1) for s in (0, 1)
+              for world in (None, {"push_force": (10.0, 0.0, 0.0)})]  # fmt: skip
+    local = run_trials(controller, trials, seconds=0.3, progress=None)
+    with WorkerPool(TrialRunner, address="", workers=2) as pool:
+        remote = run_trials(controller, trials, seconds=0.3, progress=None, pool=pool)
+    for a, b in zip(local, remote, strict=True):
+        assert a.trial == b.trial and a.steps == b.steps and a.fell == b.fell
+        assert np.array_equal(a.position, b.position) and np.array_equal(a.contact, b.contact)

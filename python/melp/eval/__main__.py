@@ -2,6 +2,7 @@
 
     python -m melp.eval --controllers initial,raibert,slip --out results/
     python -m melp.eval --controllers my_policy.json --quick --json
+    python -m melp.eval --backend ray --address HEAD:6379   # trials on a Ray cluster
 
 Prints the Markdown table (or, with ``--json``, ``{controller: {metric: value}}``)
 on stdout and writes ``table.md`` and ``results.json`` to ``--out``; progress
@@ -52,6 +53,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--model-path", default=None, help="Agility's digit-v3.xml instead of the embedded model"
     )
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="run the trials here, or on Ray actors (docs/cluster.md)")  # fmt: skip
+    p.add_argument("--address", default="",
+                   help='Ray cluster address; "" starts a local Ray instance')  # fmt: skip
+    p.add_argument("--workers", type=int, default=0,
+                   help="Ray actors; 0 = one per CPU of the cluster")  # fmt: skip
     return p
 
 
@@ -79,17 +86,31 @@ def main(argv: list[str] | None = None) -> int:
             HopWorld(HopOptions(model_path=str(args.model_path)))  # a bad model fails here
         if args.out is not None and args.out.exists() and not args.out.is_dir():
             raise ValueError(f"--out {str(args.out)!r} exists and is not a directory")
-    except ValueError as error:
+        if args.workers < 0:
+            raise ValueError(f"--workers must be >= 0, got {args.workers}")
+        pool = None
+        if args.backend == "ray":  # last: it starts or joins a cluster
+            from melp.cluster import WorkerPool
+            from melp.eval.trials import TrialRunner
+
+            pool = WorkerPool(TrialRunner, address=args.address, workers=args.workers)
+    except ValueError as error:  # melp.cluster.ClusterError included
         return user_error("melp.eval", error)
 
     results = {}
-    for controller in controllers:
-        start, cpu = time.perf_counter(), time.process_time()
-        print(f"[eval {controller.name}] {controller.source}: {config}", file=sys.stderr)
-        results[controller.name] = evaluate(controller, config, base_options,
-                                            progress=_stderr)  # fmt: skip
-        print(f"[eval {controller.name}] done in {time.perf_counter() - start:.0f} s "
-              f"({time.process_time() - cpu:.0f} s CPU)", file=sys.stderr)  # fmt: skip
+    try:
+        for controller in controllers:
+            start, cpu = time.perf_counter(), time.process_time()
+            print(f"[eval {controller.name}] {controller.source}: {config}", file=sys.stderr)
+            results[controller.name] = evaluate(controller, config, base_options,
+                                                progress=_stderr, pool=pool)  # fmt: skip
+            print(f"[eval {controller.name}] done in {time.perf_counter() - start:.0f} s "
+                  f"({time.process_time() - cpu:.0f} s CPU)", file=sys.stderr)  # fmt: skip
+    except ValueError as error:  # a ClusterError: the actors kept dying
+        return user_error("melp.eval", error)
+    finally:
+        if pool is not None:
+            pool.close()
     table = markdown_table(results)
     print(json.dumps(results, indent=2) if args.json else table)
     if args.out is not None:

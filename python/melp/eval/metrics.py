@@ -28,7 +28,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,6 +37,9 @@ from melp.digit.terrain import STEP_DEPTH, STEP_START
 
 from .controllers import Controller
 from .trials import BLOCK_STEPS, Trial, TrialRecord, run_trials
+
+if TYPE_CHECKING:
+    from melp.cluster import WorkerPool
 
 PUSHES = {"push_forward_40N": (40.0, 0.0, 0.0), "push_lateral_30N": (0.0, 30.0, 0.0)}
 """Forces (N, world frame) on the base during every stance, at a 0 m/s command."""
@@ -238,11 +241,14 @@ def evaluate(
     config: EvalConfig | None = None,
     base_options: dict[str, Any] | None = None,
     progress: Callable[[str], None] | None = None,
+    pool: WorkerPool | None = None,
 ) -> dict[str, Any]:
-    """Every metric of ``controller`` (JSON-ready; see docs/evaluation.md)."""
+    """Every metric of ``controller`` (JSON-ready; see docs/evaluation.md); with
+    ``pool`` the trials run on its Ray actors (:func:`melp.eval.trials.run_trials`)."""
     config = config or EvalConfig()
     seeds = range(config.seeds)
-    kwargs = dict(seconds=config.seconds, base_options=base_options, label=controller.name)
+    kwargs = dict(seconds=config.seconds, base_options=base_options, label=controller.name,
+                  pool=pool)  # fmt: skip
     if progress is not None:
         kwargs["progress"] = progress
 

@@ -20,6 +20,9 @@ Rules that matter:
   N(0, :data:`INITIAL_SPEED_STD`²) per axis with ``numpy.random.default_rng(s)``
   and seeds the episode's noise (``BatchRollout.run(seeds=...)``): the seeds
   differ even where the world has no noise.
+* ``run_trials(..., pool=WorkerPool(TrialRunner))`` runs the same batches on
+  Ray actors (``python -m melp.eval --backend ray``); a batch's records do not
+  depend on where it ran.
 * A trial falls when its episode terminates before the trial's end (tilt,
   height, or a diverged simulation).
 """
@@ -31,15 +34,19 @@ import math
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from melp.digit import FOOT_SITES, SIDES
 from melp.digit.controller import LEG_MOTOR_ORDER
+from melp.policy import SparseLinearPolicy
 from melp.rollout import BatchRollout
 
 from .controllers import Controller
+
+if TYPE_CHECKING:
+    from melp.cluster import WorkerPool
 
 MAX_BATCH = 48
 """Most simulations in one batched rollout (bounds the recorded memory)."""
@@ -161,20 +168,34 @@ def run_trials(
     base_options: Mapping[str, Any] | None = None,
     label: str = "",
     progress: Callable[[str], None] | None = _progress,
+    pool: WorkerPool | None = None,
 ) -> list[TrialRecord]:
     """Runs ``trials`` of ``seconds`` each for ``controller``, batched by world and
-    schedule; returns their records in the order of ``trials``."""
+    schedule; returns their records in the order of ``trials``. With ``pool``
+    (a :class:`melp.cluster.WorkerPool` of :class:`TrialRunner`) the batches run
+    on its Ray actors, the same batches as here, so the records are identical."""
     groups: dict[tuple, list[int]] = {}
     for i, trial in enumerate(trials):
         groups.setdefault((trial.world, trial.schedule), []).append(i)
     records: list[TrialRecord | None] = [None] * len(trials)
     chunks = [(key, ids[i : i + MAX_BATCH]) for key, ids in groups.items()
               for i in range(0, len(ids), MAX_BATCH)]  # fmt: skip
-    for c, ((world, schedule), ids) in enumerate(chunks):
+    remote: list[list[TrialRecord]] | None = None
+    if pool is not None:
         start = time.perf_counter()
+        state = controller_state(controller)
+        remote = pool.map("run_batch", [(state, [trials[i] for i in ids], world, schedule,
+                                         seconds, dict(base_options or {}))
+                                        for (world, schedule), ids in chunks])  # fmt: skip
+    for c, ((world, schedule), ids) in enumerate(chunks):
+        if remote is None:
+            start = time.perf_counter()
         batch_trials = [trials[i] for i in ids]
-        batch = _run_batch(controller, batch_trials, dict(world), schedule, seconds,
-                           base_options or {})  # fmt: skip
+        if remote is not None:
+            batch = remote[c]
+        else:
+            batch = _run_batch(controller, batch_trials, dict(world), schedule, seconds,
+                               base_options or {})  # fmt: skip
         for i, record in zip(ids, batch, strict=True):
             records[i] = record
         if progress is not None:
@@ -184,6 +205,28 @@ def run_trials(
                      f"{where}, {schedule}: {simulated:.0f} s simulated in "
                      f"{time.perf_counter() - start:.1f} s")  # fmt: skip
     return records  # type: ignore[return-value]
+
+
+def controller_state(controller: Controller) -> tuple[Controller, str | None]:
+    """``controller`` in a picklable form: without its policy, and the policy's JSON."""
+    policy = controller.policy
+    return dataclasses.replace(
+        controller, policy=None
+    ), None if policy is None else policy.to_json()
+
+
+class TrialRunner:
+    """Runs batches of trials in a Ray actor (``WorkerPool(TrialRunner)``)."""
+
+    def run_batch(self, state: tuple[Controller, str | None], trials: Sequence[Trial],
+                  world: tuple, schedule: str, seconds: float,
+                  base_options: Mapping[str, Any]) -> list[TrialRecord]:  # fmt: skip
+        controller, policy = state
+        if policy is not None:
+            controller = dataclasses.replace(
+                controller, policy=SparseLinearPolicy.from_json(policy)
+            )
+        return list(_run_batch(controller, trials, dict(world), schedule, seconds, base_options))
 
 
 def _run_batch(
