@@ -7,9 +7,11 @@ splits every iteration's wall time into
 
 * ``rollout``: the one batched run of the 2N perturbed policies and the
   evaluation episodes (physics, controller, Python loop);
-* ``update``: ARS ``ask`` + ``tell``;
-* ``bookkeeping``: the episodes' draws, the weights, progress line and row,
-  TensorBoard, the checkpoint and the policies (fsynced writes).
+* ``transfer``: the rest of the backend's ``evaluate``: ARS ``ask``, the
+  episodes' draws and the weights (and, on Ray, the messages and the merge);
+* ``update``: ARS ``tell``;
+* ``bookkeeping``: progress line and row, TensorBoard, the checkpoint and the
+  policies (fsynced writes).
 
 With ``--backend ray`` (:func:`run_ray`) it times, in one run and
 alternating repeat by repeat, the same trainings on the local backend and on
@@ -151,7 +153,7 @@ def table(r: dict) -> str:
         "repeats (median [range])",
         f"  update + bookkeeping share   {spread(r['overhead_share'], '.3%')}   (target < 5 %)",
         f"  rollout per iteration        {spread(r['rollout_ms'], '.0f')} ms",
-        f"  ARS ask + tell per iteration {spread(r['update_ms'], '.2f')} ms",
+        f"  ARS tell per iteration       {spread(r['update_ms'], '.2f')} ms",
         f"  bookkeeping per iteration    {spread(r['bookkeeping_ms'], '.1f')} ms",
     ])  # fmt: skip
 
