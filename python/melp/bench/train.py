@@ -23,7 +23,7 @@ actor's batched run; transfer: the rest of ``evaluate``, i.e. sending the ARS
 state, waiting for and unpickling the results, the merge; update: ARS
 ``tell``; bookkeeping) and the bytes sent and received per iteration.
 
-Reported: per repeat the share of ``update + bookkeeping`` in the iterations'
+Reported: per repeat the share of everything but the rollout in the iterations'
 total, then its median and range over ``REPEATS`` repeats (the issue's
 target: < 5 %), and the milliseconds per iteration of each part. The episodes
 here are shorter than training's 15 s so the benchmark stays short; the
@@ -64,7 +64,7 @@ def run(repeats: int = REPEATS, threads: int = 0, backend: str = "local") -> dic
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(n_repeats):
             repeats.append(_one_training(Path(tmp), r, threads))
-    shares = [(t["update_s"] + t["bookkeeping_s"]) / sum(t.values()) for t in repeats]
+    shares = [(sum(t.values()) - t["rollout_s"]) / sum(t.values()) for t in repeats]
 
     def per_iteration_ms(key: str) -> list[float]:
         return [1e3 * t[key] / ITERATIONS for t in repeats]
@@ -151,7 +151,7 @@ def table(r: dict) -> str:
         f"Training iterations: {2 * r['directions']} perturbed + {r['eval_episodes']} evaluation "
         f"episodes of {r['episode_seconds']} s, {r['iterations']} iterations x {r['repeats']} "
         "repeats (median [range])",
-        f"  update + bookkeeping share   {spread(r['overhead_share'], '.3%')}   (target < 5 %)",
+        f"  all but the rollout, share   {spread(r['overhead_share'], '.3%')}   (target < 5 %)",
         f"  rollout per iteration        {spread(r['rollout_ms'], '.0f')} ms",
         f"  ARS tell per iteration       {spread(r['update_ms'], '.2f')} ms",
         f"  bookkeeping per iteration    {spread(r['bookkeeping_ms'], '.1f')} ms",
