@@ -140,10 +140,11 @@ class WorkerPool:
                 try:
                     results[k] = ray.get(refs[k])
                     break
-                except ray.exceptions.RayActorError:
+                except ray.exceptions.RayActorError as error:
                     if attempt == MAX_RETRIES:
+                        why = (str(error).strip().splitlines() or [type(error).__name__])[0]
                         raise ClusterError(f"job {k} failed on {MAX_RETRIES + 1} Ray actors "
-                                           f"of {self.address}") from None  # fmt: skip
+                                           f"of {self.address}: {why}") from None  # fmt: skip
                     self.retries += 1
                     if self._actors[k % n] is ran_on[k]:  # not replaced yet by another job
                         self._replace(k % n)
