@@ -213,3 +213,11 @@ def test_eval_trials_on_ray_give_the_local_records(ray_address):
     for a, b in zip(local, remote, strict=True):
         assert a.trial == b.trial and a.steps == b.steps and a.fell == b.fell
         assert np.array_equal(a.position, b.position) and np.array_equal(a.contact, b.contact)
+
+
+def test_eval_on_an_unreachable_cluster_is_a_one_line_error():
+    pytest.importorskip("ray")
+    result = subprocess.run([sys.executable, "-m", "melp.eval", "--backend", "ray", "--address",
+                             "127.0.0.1:9"], capture_output=True, text=True)  # fmt: skip
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and "127.0.0.1:9" in result.stderr, result.stderr
