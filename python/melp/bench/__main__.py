@@ -31,9 +31,20 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="interleaved repeats of every case (default: slip 9, rollout 7)",
     )
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="train: also time the Ray backend against the local one")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.backend != "local" and args.benchmark != "train":
+        parser.error("--backend applies to the train benchmark only")
     module = BENCHMARKS[args.benchmark]
-    results = module.run() if args.repeats is None else module.run(repeats=args.repeats)
+    options = {} if args.repeats is None else {"repeats": args.repeats}
+    if args.benchmark == "train":
+        options["backend"] = args.backend
+    try:
+        results = module.run(**options)
+    except ValueError as error:  # e.g. melp.cluster.ClusterError: Ray is not installed
+        print(f"python -m melp.bench: error: {error}", file=sys.stderr)
+        return 2
     if args.json:
         print(json.dumps(results, indent=2))
     else:
