@@ -348,3 +348,10 @@ class BatchController:
         mean: ArrayLike | None = None,
         std: ArrayLike | None = None,
     ) -> tuple[dict[str, NDArray[Any]], FloatArray]: ...
+    def act_law(self) -> FloatArray:
+        """(nsim, nu) motor controls of the baseline law in force (config ``law``
+        "raibert" or "slip") from the last observed state; ValueError under "melp"."""
+    def step_law(
+        self, qpos: ArrayLike, qvel: ArrayLike
+    ) -> tuple[dict[str, NDArray[Any]], FloatArray]:
+        """``observe`` then ``act_law`` in one parallel call: ``(reports, ctrl)``."""

@@ -44,6 +44,12 @@ UNSTABLE = tuple(
 )  # fmt: skip
 """MuJoCo warnings that mean a simulation went unstable (MuJoCo then resets it)."""
 RAMP_STEP, RAMP_PERIOD, RAMP_SPAN = 0.1, 5.0, 0.2  # m/s, s, m/s
+LAWS = ("melp", "raibert", "slip")
+"""Control laws (option ``law``): the MELP phase controller driven by a policy, and
+the paper's two hand-tuned baselines, which take no actions: Raibert's hopping
+controller and task-space SLIP trajectory tracking (``digit_control::raibert``,
+``digit_control::slip_tracking``; their gains are the controller options
+``raibert`` and ``slip_tracking``)."""
 YAW_AMPLITUDE, YAW_PERIOD = 0.5, 5.0  # rad, s
 
 
@@ -72,6 +78,7 @@ class HopOptions:
     max_seconds: float = 15.0
     terrain_seed: int = 0
     controller: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    law: str = "melp"
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> HopOptions:
@@ -105,7 +112,11 @@ class HopOptions:
             raise ValueError(f"torque_limit_scale must be in (0, 1], got {self.torque_limit_scale}")
         if self.max_seconds <= 0.0:
             raise ValueError(f"max_seconds must be > 0, got {self.max_seconds}")
-        set_(self, "controller", controller_config(self.controller))
+        if self.law not in LAWS:
+            raise ValueError(f"law must be one of {LAWS}, got {self.law!r}")
+        if self.controller.get("law", self.law) != self.law:
+            raise ValueError("set the control law with the law option, not controller['law']")
+        set_(self, "controller", {**controller_config(self.controller), "law": self.law})
 
 
 def instabilities(data: mujoco.MjData) -> int:

@@ -17,6 +17,9 @@ Rules that matter:
 
 * ``weights[b]`` is the 14 × 14 matrix of simulation ``b``'s policy, applied
   to ``(observation - mean) / std`` (ARS V2's normalizer; identity by default).
+* ``BatchRollout(nsim, law="raibert")`` or ``law="slip"`` runs a hand-tuned
+  baseline of the paper's Table I instead (``melp.hopping.LAWS``): then
+  ``run(weights=None, ...)``; weights given are a ValueError.
 * ``commands`` (B, 3) are (heading velocity m/s, lateral velocity m/s,
   heading yaw rad) per simulation; ``seeds[b]`` seeds simulation ``b`` as
   ``env.reset(seed=seeds[b])`` seeds the environment (default ``0..B-1``).
@@ -70,7 +73,7 @@ class BatchRollout:
 
     def run(
         self,
-        weights: np.ndarray,
+        weights: np.ndarray | None = None,
         mean: np.ndarray | None = None,
         std: np.ndarray | None = None,
         commands: np.ndarray | Sequence[Sequence[float]] | None = None,
@@ -81,11 +84,16 @@ class BatchRollout:
     ) -> RolloutResult:
         """Runs one episode per simulation to its end (or ``max_steps`` control steps)."""
         n, world = self.nsim, self.world
-        weights = np.asarray(weights, dtype=np.float64)
-        if weights.shape != (n, 14, 14):
-            raise ValueError(f"weights must have shape ({n}, 14, 14), got {weights.shape}")
-        if not np.all(np.isfinite(weights)):
-            raise ValueError("weights must be finite")
+        if world.options.law != "melp":
+            if weights is not None:
+                raise ValueError(f"law {world.options.law!r} is a hand-tuned baseline: "
+                                 "it takes no weights (pass weights=None)")  # fmt: skip
+        else:
+            weights = np.asarray(weights, dtype=np.float64)
+            if weights.shape != (n, 14, 14):
+                raise ValueError(f"weights must have shape ({n}, 14, 14), got {weights.shape}")
+            if not np.all(np.isfinite(weights)):
+                raise ValueError("weights must be finite")
         commands = np.zeros((n, 3)) if commands is None else np.asarray(commands, float)
         if commands.shape != (n, 3):
             raise ValueError(f"commands must have shape ({n}, 3), got {commands.shape}")
@@ -105,7 +113,7 @@ class BatchRollout:
         report = world.reset_controller(self.controller, range(n), self._qpos, self._qvel,
                                         schedules, seeds)  # fmt: skip
         # The first action, from the first observation, without a reward.
-        ctrl = self.controller.act_policy(weights, mean, std)
+        _, ctrl = self._control(weights, mean, std)
 
         returns = np.zeros(n)
         lengths = np.zeros(n, dtype=np.int64)
@@ -121,7 +129,7 @@ class BatchRollout:
             unstable = self._step(ids)
             qpos = self._qpos.copy()
             qpos[unstable] = np.nan
-            report, ctrl = self.controller.step_policy(qpos, self._qvel, weights, mean, std)
+            report, ctrl = self._control(weights, mean, std, qpos)
             returns[running] += report["reward"][running]
             lengths[running] += 1
             seen.append(report["observation"][running])
@@ -140,6 +148,17 @@ class BatchRollout:
             observations_seen=np.concatenate(seen),
             logs=None if logs is None else {k: np.stack(v) for k, v in logs.items()},
         )
+
+    def _control(self, weights, mean, std, qpos: np.ndarray | None = None):
+        """``(reports, ctrl)`` of the law in force: the policies ``weights`` (MELP) or
+        the baseline; with ``qpos``, the controller first observes that state (else
+        ``reports`` is None)."""
+        controller, melp = self.controller, self.world.options.law == "melp"
+        if qpos is None:
+            return None, controller.act_policy(weights, mean, std) if melp else controller.act_law()
+        if melp:
+            return controller.step_policy(qpos, self._qvel, weights, mean, std)
+        return controller.step_law(qpos, self._qvel)
 
     def _step(self, ids: np.ndarray) -> np.ndarray:
         """Steps the simulations ``ids``; returns a (nsim,) mask of those that

@@ -9,10 +9,12 @@
 //!    the observation, reward and termination ([`crate::observation`]);
 //! 2. [`BatchController::act`] (an action per simulation) or
 //!    [`BatchController::act_policy`] (a policy matrix per simulation) turns
-//!    the action into motor controls ([`crate::control`]).
+//!    the action into motor controls ([`crate::control`]); under a baseline
+//!    law ([`Law`]) [`BatchController::act_law`] does, from the state alone.
 
 use crate::ankle::AnkleTransmission;
-use crate::config::ControllerConfig;
+use crate::baseline::HopMemory;
+use crate::config::{ControllerConfig, Law};
 use crate::control;
 use crate::frames::Base;
 use crate::kinematics::LegKinematics;
@@ -20,6 +22,7 @@ use crate::layout::RobotLayout;
 use crate::observation::{self, StepReport};
 use crate::phase::{self, Phase};
 use crate::simulation::Simulation;
+use crate::slip_tracking::TouchdownTable;
 use crate::spaces::{N_ACT, N_OBS};
 use crate::task::{Command, CommandSchedule, EpisodeOptions};
 use rayon::prelude::*;
@@ -32,6 +35,8 @@ pub struct BatchController {
     layout: RobotLayout,
     legs: LegKinematics,
     ankle: AnkleTransmission,
+    /// The SLIP-tracking law's touchdown angles (built for that law only).
+    touchdown_table: Option<TouchdownTable>,
     sims: Vec<Simulation>,
 }
 
@@ -54,11 +59,20 @@ impl BatchController {
             });
         }
         let sim = Simulation::idle(&config, &layout);
+        let touchdown_table = match config.law {
+            Law::Slip => Some(TouchdownTable::new(
+                &config.slip_tracking,
+                layout.mass,
+                layout.gravity,
+            )?),
+            _ => None,
+        };
         Ok(Self {
             config,
             layout,
             legs,
             ankle,
+            touchdown_table,
             sims: vec![sim; nsim],
         })
     }
@@ -131,6 +145,7 @@ impl BatchController {
             sim.action[13] = self.config.initial_stiffness / self.config.stiffness_scale;
             sim.hop_velocity = 0.0;
             sim.ik_guess = [[0.0; 4]; 2];
+            sim.hop = HopMemory::default();
             let base = Base::from_state(&sim.qpos, &sim.qvel);
             let feet = sim.feet_world(&self.legs, &self.layout, &base);
             sim.phase = Phase::Stance;
@@ -197,19 +212,23 @@ impl BatchController {
 
     /// Motor controls (`nsim × nu`) for the given actions (`nsim × 14`,
     /// the policy's output for the left leg). Ended simulations get zeros.
+    /// MELP law only.
     pub fn act(&mut self, actions: &[f64]) -> Result<Vec<f64>> {
+        self.require_law(true)?;
         length("actions", actions.len(), self.sims.len() * N_ACT)?;
         for (i, a) in actions.chunks(N_ACT).enumerate() {
             if !self.sims[i].done {
                 finite("actions", a)?;
             }
         }
-        Ok(self.controls(|i, _| std::array::from_fn(|j| actions[i * N_ACT + j])))
+        Ok(self.controls(|i, _| Some(std::array::from_fn(|j| actions[i * N_ACT + j]))))
     }
 
     /// Motor controls with each simulation's own policy: `weights` holds
     /// `nsim` row-major 14 × 14 matrices, applied to `(s - mean) / std`.
+    /// MELP law only.
     pub fn act_policy(&mut self, weights: &[f64], mean: &[f64], std: &[f64]) -> Result<Vec<f64>> {
+        self.require_law(true)?;
         length("weights", weights.len(), self.sims.len() * N_ACT * N_OBS)?;
         finite("weights", weights)?;
         length("mean", mean.len(), N_OBS)?;
@@ -220,19 +239,49 @@ impl BatchController {
         }
         Ok(self.controls(|i, observation| {
             let w = &weights[i * N_ACT * N_OBS..(i + 1) * N_ACT * N_OBS];
-            std::array::from_fn(|r| {
+            Some(std::array::from_fn(|r| {
                 weighted_sum(&w[r * N_OBS..(r + 1) * N_OBS], observation, mean, std)
-            })
+            }))
         }))
+    }
+
+    /// Motor controls (`nsim × nu`) of a baseline law (`config.law` Raibert
+    /// or SLIP tracking), from the last observed state alone. Ended
+    /// simulations get zeros.
+    pub fn act_law(&mut self) -> Result<Vec<f64>> {
+        self.require_law(false)?;
+        Ok(self.controls(|_, _| None))
+    }
+
+    /// `Ok` when the law in force takes actions (MELP) if `actions`, or
+    /// none (a baseline) if not; otherwise an error naming `law`.
+    pub fn require_law(&self, actions: bool) -> Result<()> {
+        let melp = self.config.law == Law::Melp;
+        if melp == actions {
+            return Ok(());
+        }
+        Err(MelpError::Invalid {
+            name: "law",
+            message: if melp {
+                "the MELP law needs actions: use act or act_policy".into()
+            } else {
+                format!(
+                    "the {:?} law takes no actions: use act_law",
+                    self.config.law
+                )
+                .to_lowercase()
+            },
+        })
     }
 
     fn controls(
         &mut self,
-        action_of: impl Fn(usize, &[f64; N_OBS]) -> [f64; N_ACT] + Sync,
+        action_of: impl Fn(usize, &[f64; N_OBS]) -> Option<[f64; N_ACT]> + Sync,
     ) -> Vec<f64> {
         let nu = self.layout.nu;
         let mut ctrl = vec![0.0; self.sims.len() * nu];
         let (config, legs, ankle, layout) = (&self.config, &self.legs, &self.ankle, &self.layout);
+        let table = self.touchdown_table.as_ref();
         ctrl.par_chunks_mut(nu)
             .zip(self.sims.par_iter_mut())
             .enumerate()
@@ -240,8 +289,10 @@ impl BatchController {
                 if sim.done {
                     return;
                 }
-                sim.action = action_of(i, &sim.observation);
-                control::control(config, legs, ankle, layout, sim, ctrl);
+                if let Some(action) = action_of(i, &sim.observation) {
+                    sim.action = action;
+                }
+                control::control(config, legs, ankle, layout, table, sim, ctrl);
             });
         ctrl
     }

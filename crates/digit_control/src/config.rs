@@ -2,14 +2,34 @@
 //! torque and foot scales, PD gains, SLIP stiffness range, jump height,
 //! phase thresholds, reward weights and termination limits.
 
+use crate::raibert::RaibertConfig;
+use crate::slip_tracking::SlipTrackingConfig;
 use serde::{Deserialize, Serialize};
 use slip_core::error::{finite, positive, MelpError, Result};
+
+/// Which control law turns the state into motor torques: the MELP phase
+/// controller driven by a policy's actions, or one of the paper's two
+/// hand-tuned baselines (no actions). All three share the robot, the phase
+/// machine, the observation, reward and termination.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Law {
+    /// The MELP phase controller (eqs. 6–12) of the policy's actions.
+    #[default]
+    Melp,
+    /// Raibert's hopping controller ([`crate::raibert`]).
+    Raibert,
+    /// Task-space SLIP trajectory tracking ([`crate::slip_tracking`]).
+    Slip,
+}
 
 /// The controller's constants; the paper leaves most unspecified, so
 /// these are this project's documented choices.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
+    /// The control law (default: MELP).
+    pub law: Law,
     /// Control period (s): observation, policy and PD run at `1 / control_dt`.
     pub control_dt: f64,
     /// `S^p` of hip roll, hip pitch, knee (N m per unit action), eqs. (6)–(7).
@@ -58,11 +78,16 @@ pub struct ControllerConfig {
     /// below `min_height` (m above the feet's touchdown height).
     pub max_tilt: f64,
     pub min_height: f64,
+    /// The baselines' constants (used when `law` selects them; the flight
+    /// PD `leg_kp`, `leg_kd` and the hip-yaw gains are shared).
+    pub raibert: RaibertConfig,
+    pub slip_tracking: SlipTrackingConfig,
 }
 
 impl Default for ControllerConfig {
     fn default() -> Self {
         Self {
+            law: Law::Melp,
             control_dt: 1e-3,
             torque_scale_p: [40.0, 60.0, 80.0],
             torque_scale_v: [10.0, 10.0, 20.0],
@@ -85,6 +110,8 @@ impl Default for ControllerConfig {
             flight_reward: 0.2,
             max_tilt: 0.6,
             min_height: 0.55,
+            raibert: RaibertConfig::default(),
+            slip_tracking: SlipTrackingConfig::default(),
         }
     }
 }
@@ -137,7 +164,8 @@ impl ControllerConfig {
                 message: "lower bound must be below the upper bound".into(),
             });
         }
-        Ok(())
+        self.raibert.validate()?;
+        self.slip_tracking.validate()
     }
 }
 

@@ -44,9 +44,42 @@ pub(crate) fn torques(
     };
     let y = sf[2] * a[11] + config.foot_offset[0];
     let target_heading = [x, y, config.foot_offset[1]];
+    track_foot(
+        config,
+        legs,
+        sim,
+        leg,
+        base,
+        &target_heading,
+        a[12],
+        q,
+        qd,
+        torques,
+    );
+}
+
+/// Writes the torques of motor slots 0 (hip roll), 2 (hip pitch) and 3
+/// (knee) of leg `leg` that bring its sole to `target_heading` (m, relative
+/// to the base in the heading frame, in the left leg's convention: y
+/// outward is positive) with the hip yaw at `hip_yaw` (rad): the leg's
+/// inverse kinematics, then joint PD (`leg_kp`, `leg_kd`). Keeps the IK
+/// solution as the leg's next guess.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn track_foot(
+    config: &ControllerConfig,
+    legs: &LegKinematics,
+    sim: &mut Simulation,
+    leg: usize,
+    base: &Base,
+    target_heading: &[f64; 3],
+    hip_yaw: f64,
+    q: &[f64; 10],
+    qd: &[f64; 10],
+    torques: &mut [f64; 6],
+) {
     let roll = LEG_SIGN[leg] * base.roll;
-    let target = heading_to_base(roll, base.pitch, &target_heading);
-    let solution = legs.inverse(&target, a[12], &sim.ik_guess[leg]);
+    let target = heading_to_base(roll, base.pitch, target_heading);
+    let solution = legs.inverse(&target, hip_yaw, &sim.ik_guess[leg]);
     if solution.q.iter().all(|v| v.is_finite()) {
         sim.ik_guess[leg] = solution.q;
     }

@@ -267,6 +267,20 @@ impl LegKinematics {
         (p, Matrix3::from_columns(&[column(0), column(2), knee]))
     }
 
+    /// Sole-site position (m, base frame) of the left leg at `q = [hip_roll,
+    /// hip_yaw, hip_pitch, knee]` (rad), and its Jacobian `d sole / d
+    /// [hip_roll, hip_pitch, knee]` (m/rad, rows x, y, z of the base frame;
+    /// the knee column includes the tarsus coupling). For a force `f` (N,
+    /// base frame) that the sole pushes on the ground with, `Jᵀ f` are the
+    /// joint torques that produce it in statics.
+    pub fn foot_jacobian(&self, q: &[f64; 4]) -> ([f64; 3], [[f64; 3]; 3]) {
+        let (p, j) = self.foot_and_jacobian(q);
+        (
+            p.into(),
+            std::array::from_fn(|r| std::array::from_fn(|c| j[(r, c)])),
+        )
+    }
+
     /// Sole-site position (m, base frame) of the left leg at
     /// `q = [hip_roll, hip_yaw, hip_pitch, knee]` (rad), shin spring at
     /// rest, tarsus from the knee, toe joints at 0.
@@ -473,7 +487,7 @@ mod tests {
     fn jacobian_matches_finite_differences() {
         let leg = leg();
         let q = [0.2, -0.1, 0.4, -0.7];
-        let (_, jacobian) = leg.foot_and_jacobian(&q);
+        let (_, jacobian) = leg.foot_jacobian(&q);
         for (column, joint) in [0, 2, 3].into_iter().enumerate() {
             let h = 1e-6;
             let (mut up, mut down) = (q, q);
@@ -482,7 +496,7 @@ mod tests {
             let (pu, pd) = (leg.foot_position(&up), leg.foot_position(&down));
             for r in 0..3 {
                 let fd = (pu[r] - pd[r]) / (2.0 * h);
-                assert!((fd - jacobian[(r, column)]).abs() < 1e-8, "{joint} {r}");
+                assert!((fd - jacobian[r][column]).abs() < 1e-8, "{joint} {r}");
             }
         }
     }

@@ -41,6 +41,10 @@ pub struct RobotLayout {
     pub mass: f64,
     /// Gravitational acceleration (m/s², pointing down): the SLIP gravity.
     pub gravity: f64,
+    /// The robot's centre of mass in the base frame (m) in the standing
+    /// pose: the point the baselines control (none given: the base origin).
+    #[serde(default)]
+    pub com_offset: [f64; 3],
 }
 
 /// Index of each joint in a leg's joint lists ([`LegLayout::qpos`],
@@ -87,6 +91,7 @@ impl RobotLayout {
         length("layout.gear", self.gear.len(), self.nu)?;
         length("layout.ctrl_limit", self.ctrl_limit.len(), self.nu)?;
         finite("layout.arm_targets", &self.arm_targets)?;
+        finite("layout.com_offset", &self.com_offset)?;
         for (name, values) in [
             ("layout.gear", &self.gear),
             ("layout.ctrl_limit", &self.ctrl_limit),

@@ -10,6 +10,9 @@
 //!   ([`mod@reference`]), the observation ([`observation`]), the stance and
 //!   flight laws ([`stance`], [`flight`]) joined by the control law
 //!   ([`control`]), in the base and heading frames ([`frames`]);
+//! - the two hand-tuned baselines of the paper's Table I, selected by
+//!   [`Law`]: Raibert's hopping controller ([`raibert`]) and task-space
+//!   SLIP trajectory tracking ([`slip_tracking`]), sharing [`baseline`];
 //! - the task: commands and their schedules, per-episode randomisation,
 //!   reward and termination ([`task`]);
 //! - [`BatchController`]: all of it over a batch of simulations, in
@@ -21,6 +24,7 @@
 //! rad; frames as in [`frames`].
 
 pub mod ankle;
+pub mod baseline;
 pub mod batch;
 pub mod config;
 pub mod control;
@@ -30,15 +34,17 @@ pub mod kinematics;
 pub mod layout;
 pub mod observation;
 pub mod phase;
+pub mod raibert;
 pub mod reference;
 mod simulation;
+pub mod slip_tracking;
 pub mod spaces;
 pub mod stance;
 pub mod task;
 
 pub use ankle::AnkleTransmission;
 pub use batch::BatchController;
-pub use config::ControllerConfig;
+pub use config::{ControllerConfig, Law};
 pub use kinematics::{LegDescription, LegKinematics, Side};
 pub use layout::{LegLayout, RobotLayout};
 pub use observation::StepReport;

@@ -3,6 +3,7 @@
 //! and the last action. Also the geometry read from that state: each leg's
 //! joints in the left leg's convention and the soles in the world.
 
+use crate::baseline::HopMemory;
 use crate::config::ControllerConfig;
 use crate::frames::{to_heading, Base};
 use crate::kinematics::LegKinematics;
@@ -48,6 +49,8 @@ pub(crate) struct Simulation {
     pub(crate) observation: [f64; N_OBS],
     /// Last inverse-kinematics solution per leg (the next guess).
     pub(crate) ik_guess: [[f64; 4]; 2],
+    /// What a baseline law remembers of the hop in progress.
+    pub(crate) hop: HopMemory,
 }
 
 impl Simulation {
@@ -80,6 +83,7 @@ impl Simulation {
             action: [0.0; N_ACT],
             observation: [0.0; N_OBS],
             ik_guess: [[0.0; 4]; 2],
+            hop: HopMemory::default(),
         }
     }
 

@@ -191,6 +191,37 @@ impl BatchController {
         Ok(to_numpy(py, &[nsim, ctrl.len() / nsim], ctrl))
     }
 
+    /// Motor controls (nsim, nu) of the baseline law in force (Raibert or
+    /// SLIP tracking) from the last observed state.
+    fn act_law<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let controller = &mut self.0;
+        let ctrl = run(py, None, || controller.act_law())?;
+        let nsim = self.0.nsim();
+        Ok(to_numpy(py, &[nsim, ctrl.len() / nsim], ctrl))
+    }
+
+    /// Observes (as `observe`) then acts with the baseline law in force: one
+    /// parallel call per control step. Returns `(reports, ctrl)`.
+    fn step_law<'py>(
+        &mut self,
+        py: Python<'py>,
+        qpos: &Bound<'py, PyAny>,
+        qvel: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyArrayDyn<f64>>)> {
+        let (_, _, qpos) = matrix("qpos", qpos, None)?;
+        let (_, _, qvel) = matrix("qvel", qvel, None)?;
+        self.0.require_law(false).map_err(value_error)?;
+        let nsim = self.0.nsim();
+        let controller = &mut self.0;
+        let (reports, ctrl) = run(py, None, || {
+            let reports = controller.observe(&qpos, &qvel)?;
+            let ctrl = controller.act_law()?;
+            Ok((reports, ctrl))
+        })?;
+        let nu = ctrl.len() / nsim;
+        Ok((reports_dict(py, &reports)?, to_numpy(py, &[nsim, nu], ctrl)))
+    }
+
     /// Observes (as `observe`) then acts with each simulation's policy
     /// (`weights` (nsim, 14, 14) on `(s - mean) / std`): one parallel call
     /// per control step. Returns `(reports, ctrl)`.
@@ -207,6 +238,7 @@ impl BatchController {
         let (_, _, qpos) = matrix("qpos", qpos, None)?;
         let (_, _, qvel) = matrix("qvel", qvel, None)?;
         let (weights, mean, std) = self.policy_inputs(weights, mean, std)?;
+        self.0.require_law(true).map_err(value_error)?;
         let nsim = self.0.nsim();
         let controller = &mut self.0;
         let (reports, ctrl) = run(py, None, || {

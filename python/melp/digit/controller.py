@@ -25,7 +25,8 @@ from melp._core import BatchController, default_controller_config
 
 from . import figures as fig
 from .kinematics import ankle_transmission, leg_kinematics
-from .model import SIDES
+from .model import BASE_BODY, SIDES
+from .standing import standing_state
 
 DEFAULT_CONFIG: dict[str, Any] = json.loads(default_controller_config())
 """The controller's constants (SI units, rad), by name."""
@@ -80,6 +81,7 @@ def robot_layout(model: mujoco.MjModel) -> dict[str, Any]:
         legs.append({"qpos": qpos(joints), "dof": dof(joints), "motors": motors})
     arms = [f"{side}-{j}" for side in SIDES for j in ARM_JOINTS]
     return {
+        "com_offset": standing_com_offset(model),
         "nq": model.nq,
         "nv": model.nv,
         "nu": model.nu,
@@ -93,6 +95,17 @@ def robot_layout(model: mujoco.MjModel) -> dict[str, Any]:
         "mass": float(mujoco.mj_getTotalmass(model)),
         "gravity": float(-model.opt.gravity[2]),
     }
+
+
+def standing_com_offset(model: mujoco.MjModel) -> list[float]:
+    """The robot's centre of mass in the base frame (m) in the standing pose
+    (about 4.7 cm behind and 4.5 cm below the base origin in this model)."""
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:] = standing_state(model)
+    mujoco.mj_forward(model, data)
+    base = model.body(BASE_BODY).id
+    offset = data.xmat[base].reshape(3, 3).T @ (data.subtree_com[base] - data.xpos[base])
+    return [float(v) for v in offset]
 
 
 def controller_config(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:

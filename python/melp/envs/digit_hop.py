@@ -95,6 +95,7 @@ class DigitHopEnv(gym.Env):
     | max_seconds | float | 15.0 | episode length (s) |
     | terrain_seed | int | 0 | seed of the "rough" height field |
     | controller | dict | {} | controller constants to override (digit.controller.DEFAULT_CONFIG) |
+    | law | str | "melp" | "melp" (the policy's actions), or a hand-tuned baseline of the paper's Table I that **ignores the action**: "raibert" (Raibert's hopping controller), "slip" (task-space SLIP trajectory tracking); see melp.hopping.LAWS |
     | render_mode | str \\| None | None | "rgb_array" (offscreen, headless), "human" (viewer) |
 
     ``reset(options={"command": (vx, vy, yaw), "schedule": name})``: heading velocity
@@ -123,6 +124,7 @@ class DigitHopEnv(gym.Env):
         max_seconds: float = 15.0,
         terrain_seed: int = 0,
         controller: dict[str, Any] | None = None,
+        law: str = "melp",
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -142,7 +144,7 @@ class DigitHopEnv(gym.Env):
             slope_deg=slope_deg, step_height=step_height, push_force=push_force,
             obs_noise=obs_noise, randomize_scales=randomize_scales,
             torque_limit_scale=torque_limit_scale, max_seconds=max_seconds,
-            terrain_seed=terrain_seed, controller=controller or {},
+            terrain_seed=terrain_seed, controller=controller or {}, law=law,
         ))  # fmt: skip
         self.model = self.world.model
         self.data = mujoco.MjData(self.model)
@@ -188,7 +190,10 @@ class DigitHopEnv(gym.Env):
             raise ValueError(f"action must have shape (14,), got {action.shape}")
         if self._report is None:
             raise ValueError("call reset() before step()")
-        ctrl = self.controller.act(action[None])
+        if self.world.options.law == "melp":
+            ctrl = self.controller.act(action[None])
+        else:  # a hand-tuned baseline: the action is ignored
+            ctrl = self.controller.act_law()
         self.data.ctrl[:] = ctrl[0]
         self.world.push(self.data.xfrc_applied[None], ~self._report["flight"])
         warnings = instabilities(self.data)

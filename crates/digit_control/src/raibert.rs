@@ -1,0 +1,168 @@
+//! Raibert's hopping controller on Digit, the first baseline of the
+//! paper's Table I.
+//!
+//! - **Stance:** the legs act as one virtual spring between the feet's
+//!   midpoint and the centre of mass, at rest at its touchdown length, and
+//!   the hop height is regulated by the energy of the thrust: at the bottom
+//!   of the stance the spring stiffens by the amount that returns the
+//!   energy missing to the desired apex (`m g (z_td + h) + ½ m ẋ_d²`). The
+//!   force is made by the leg Jacobians ([`crate::baseline`]); the torso
+//!   attitude is servoed through the hip torques, the roll by loading one
+//!   foot more, the ankles by hand-tuned laws ([`BalanceConfig`]).
+//! - **Flight:** the feet go to `x_f = ẋ T_s / 2 + k_ẋ (ẋ − ẋ_d)` ahead of
+//!   the centre of mass, and the same laterally, with `T_s` the last stance
+//!   duration.
+
+use crate::ankle::AnkleTransmission;
+use crate::baseline::{self, BalanceConfig, ComState};
+use crate::config::ControllerConfig;
+use crate::frames::Base;
+use crate::kinematics::LegKinematics;
+use crate::layout::RobotLayout;
+use crate::phase::Phase;
+use crate::simulation::Simulation;
+use serde::{Deserialize, Serialize};
+use slip_core::error::{finite, positive, Result};
+
+/// Raibert's hopping controller's constants. Hand-tuned on flat ground at
+/// 0 m/s: signs found by experiment, then gains varied one at a time (and
+/// by a small random search) for the longest hopping without a fall; see
+/// `tests/test_baselines.py` for what the defaults achieve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RaibertConfig {
+    pub balance: BalanceConfig,
+    /// Stiffness of the virtual leg (N/m).
+    pub leg_stiffness: f64,
+    /// Its damping (N s/m).
+    pub leg_damping: f64,
+    /// Share of the energy deficit the thrust returns (1: all of it, in the
+    /// spring model).
+    pub energy_gain: f64,
+    /// Largest extra stiffness of the thrust (N/m) and largest leg force (N).
+    pub max_thrust_stiffness: f64,
+    pub max_leg_force: f64,
+    /// Hip-pitch torque per newton of each leg's vertical force (m): leans
+    /// the thrust back against the forward push of the extending legs.
+    pub hip_thrust: f64,
+    /// Desired apex height above the touchdown height (m).
+    pub jump_height: f64,
+}
+
+impl Default for RaibertConfig {
+    fn default() -> Self {
+        Self {
+            balance: BalanceConfig::default(),
+            leg_stiffness: 2e4,
+            leg_damping: 0.0,
+            energy_gain: 1.0,
+            max_thrust_stiffness: 4e4,
+            max_leg_force: 2000.0,
+            hip_thrust: 0.0,
+            jump_height: 0.04,
+        }
+    }
+}
+
+impl RaibertConfig {
+    pub(crate) fn validate(&self) -> Result<()> {
+        self.balance.validate("raibert.balance")?;
+        for v in [
+            self.leg_stiffness,
+            self.energy_gain,
+            self.max_thrust_stiffness,
+            self.max_leg_force,
+            self.jump_height,
+        ] {
+            positive("raibert", v)?;
+        }
+        finite("raibert", &[self.leg_damping, self.hip_thrust])
+    }
+}
+
+/// The leg torques of both legs (joint side, each leg's convention).
+pub(crate) fn torques(
+    config: &ControllerConfig,
+    legs: &LegKinematics,
+    ankle: &AnkleTransmission,
+    layout: &RobotLayout,
+    sim: &mut Simulation,
+    base: &Base,
+) -> [[f64; 6]; 2] {
+    let gains = &config.raibert;
+    let com = baseline::com_state(layout, sim, base);
+    baseline::new_hop(sim, &com);
+    let command = sim.schedule.at(sim.time - sim.schedule_start);
+    match sim.phase {
+        Phase::Stance => {
+            let force = thrust(gains, layout, sim, &com, command.heading_velocity);
+            baseline::stance_torques(
+                config,
+                &gains.balance,
+                legs,
+                ankle,
+                layout,
+                sim,
+                base,
+                &force,
+                gains.hip_thrust,
+            )
+        }
+        Phase::Flight => {
+            let v = com.heading_velocity;
+            let half_stance = 0.5 * sim.stance_duration;
+            let [kx, ky] = gains.balance.speed_gains;
+            let placement = [
+                v[0] * half_stance + kx * (v[0] - command.heading_velocity),
+                v[1] * half_stance + ky * (v[1] - command.lateral_velocity),
+            ];
+            baseline::flight_torques(
+                config,
+                &gains.balance,
+                legs,
+                layout,
+                sim,
+                base,
+                &com,
+                placement,
+            )
+        }
+    }
+}
+
+/// The virtual leg's force on the centre of mass (N, hop frame), along
+/// the line from the feet's midpoint to it.
+fn thrust(
+    gains: &RaibertConfig,
+    layout: &RobotLayout,
+    sim: &mut Simulation,
+    com: &ComState,
+    speed: f64,
+) -> [f64; 3] {
+    let (c, v) = (com.position, com.velocity);
+    let r = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt().max(1e-3);
+    let u = [c[0] / r, c[1] / r, c[2] / r];
+    let extending = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+    let rest = sim.hop.leg_length;
+    let k = gains.leg_stiffness;
+    let stiffness = if extending <= 0.0 {
+        sim.hop.thrust_stiffness = None;
+        k
+    } else {
+        let (m, g) = (layout.mass, layout.gravity);
+        let compression = (rest - r).max(0.0);
+        let kinetic = 0.5 * m * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+        let energy = kinetic + m * g * c[2] + 0.5 * k * compression * compression;
+        let desired =
+            m * g * (sim.hop.touchdown_com[2] + gains.jump_height) + 0.5 * m * speed * speed;
+        let stroke = compression.max(0.01);
+        let extra = *sim.hop.thrust_stiffness.get_or_insert_with(|| {
+            (gains.energy_gain * 2.0 * (desired - energy) / (stroke * stroke))
+                .clamp(0.0, gains.max_thrust_stiffness)
+        });
+        k + extra
+    };
+    let radial =
+        (stiffness * (rest - r) - gains.leg_damping * extending).clamp(0.0, gains.max_leg_force);
+    u.map(|ui| radial * ui)
+}

@@ -1,0 +1,248 @@
+//! Task-space SLIP trajectory tracking on Digit, the second baseline of
+//! the paper's Table I.
+//!
+//! - **Stance:** at each touchdown the core's [`hop_reference`] plans a
+//!   SLIP hop of the centre of mass relative to the feet's midpoint (from
+//!   its position then, the commanded speed and the descent speed of the
+//!   desired jump); the legs track it in task space, the force
+//!   `m (a_ref + K_p e + K_d ė) + m g` made through the leg Jacobians
+//!   ([`crate::baseline`]), with the same torso, roll and ankle regulation
+//!   as the Raibert baseline ([`BalanceConfig`]).
+//! - **Flight:** the feet go to the touchdown angle of the period-one SLIP
+//!   gait at the commanded speed, read from a look-up table built from the
+//!   core's return map and fixed points ([`TouchdownTable`]), with a speed
+//!   correction `k_ẋ (ẋ − ẋ_d)`.
+
+use crate::ankle::AnkleTransmission;
+use crate::baseline::{self, BalanceConfig, ComState};
+use crate::config::ControllerConfig;
+use crate::frames::Base;
+use crate::kinematics::LegKinematics;
+use crate::layout::RobotLayout;
+use crate::phase::Phase;
+use crate::simulation::Simulation;
+use serde::{Deserialize, Serialize};
+use slip_core::error::{finite, positive, MelpError, Result};
+use slip_core::slip::{self, FlightEnd, HopReference, SlipParams, StanceOptions};
+
+/// The SLIP-tracking controller's constants. Hand-tuned on flat ground at
+/// 0 m/s like the Raibert baseline (see [`crate::raibert::RaibertConfig`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlipTrackingConfig {
+    pub balance: BalanceConfig,
+    /// SLIP stiffness (N/m) of the reference and of the look-up table.
+    pub stiffness: f64,
+    /// Desired apex height above the touchdown height (m).
+    pub jump_height: f64,
+    /// Leg length (m, centre of mass to the feet at touchdown) of the
+    /// look-up table.
+    pub leg_length: f64,
+    /// Tracking gains on the position (1/s²) and velocity (1/s) errors,
+    /// x (heading), y (lateral), z.
+    pub position_gains: [f64; 3],
+    pub velocity_gains: [f64; 3],
+    /// Speeds (m/s) of the look-up table: 0 to `table_speed` in steps of
+    /// `table_step` (negative speeds by symmetry, held beyond the ends).
+    pub table_speed: f64,
+    pub table_step: f64,
+}
+
+impl Default for SlipTrackingConfig {
+    fn default() -> Self {
+        Self {
+            balance: BalanceConfig::default(),
+            stiffness: 2e4,
+            jump_height: 0.04,
+            leg_length: 0.985,
+            position_gains: [50.0, 50.0, 100.0],
+            velocity_gains: [10.0, 10.0, 20.0],
+            table_speed: 0.8,
+            table_step: 0.05,
+        }
+    }
+}
+
+impl SlipTrackingConfig {
+    pub(crate) fn validate(&self) -> Result<()> {
+        self.balance.validate("slip_tracking.balance")?;
+        for v in [
+            self.stiffness,
+            self.jump_height,
+            self.leg_length,
+            self.table_speed,
+            self.table_step,
+        ] {
+            positive("slip_tracking", v)?;
+        }
+        finite("slip_tracking.position_gains", &self.position_gains)?;
+        finite("slip_tracking.velocity_gains", &self.velocity_gains)
+    }
+}
+
+/// Touchdown angles (rad, from the vertical, positive with the centre of
+/// mass ahead of the foot) of the period-one SLIP gaits over a grid of
+/// speeds: at each speed, the fixed point of the apex return map nearest
+/// to the vertical ([`slip::fixed_points`]), at the apex
+/// `leg_length + jump_height`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TouchdownTable {
+    step: f64,
+    /// Angle at speeds `0, step, 2 step, ...`.
+    angles: Vec<f64>,
+}
+
+impl TouchdownTable {
+    /// The table of `config` for a robot of `mass` (kg) under `gravity`.
+    pub fn new(config: &SlipTrackingConfig, mass: f64, gravity: f64) -> Result<Self> {
+        config.validate()?;
+        let params = SlipParams::new(mass, config.leg_length, config.stiffness, gravity)?;
+        let apex = config.leg_length + config.jump_height;
+        let count = (config.table_speed / config.table_step).round() as usize + 1;
+        let angles = (0..count)
+            .map(|i| {
+                let speed = i as f64 * config.table_step;
+                let roots = slip::fixed_points(&params, speed, apex, &StanceOptions::default())?;
+                roots
+                    .into_iter()
+                    .min_by(|a, b| a.abs().total_cmp(&b.abs()))
+                    .ok_or_else(|| MelpError::Invalid {
+                        name: "slip_tracking",
+                        message: format!("no period-one SLIP gait at {speed} m/s"),
+                    })
+            })
+            .collect::<Result<Vec<f64>>>()?;
+        Ok(Self {
+            step: config.table_step,
+            angles,
+        })
+    }
+
+    /// The touchdown angle (rad) at `speed` (m/s): linear between the
+    /// grid's speeds, odd in the speed, held beyond the last one.
+    pub fn angle(&self, speed: f64) -> f64 {
+        let position = (speed.abs() / self.step).min((self.angles.len() - 1) as f64);
+        let i = (position.floor() as usize).min(self.angles.len().saturating_sub(2));
+        let w = position - i as f64;
+        let angle = if self.angles.len() == 1 {
+            self.angles[0]
+        } else {
+            self.angles[i] + w * (self.angles[i + 1] - self.angles[i])
+        };
+        angle * speed.signum()
+    }
+}
+
+/// The leg torques of both legs (joint side, each leg's convention).
+pub(crate) fn torques(
+    config: &ControllerConfig,
+    table: &TouchdownTable,
+    legs: &LegKinematics,
+    ankle: &AnkleTransmission,
+    layout: &RobotLayout,
+    sim: &mut Simulation,
+    base: &Base,
+) -> [[f64; 6]; 2] {
+    let gains = &config.slip_tracking;
+    let com = baseline::com_state(layout, sim, base);
+    let command = sim.schedule.at(sim.time - sim.schedule_start);
+    if baseline::new_hop(sim, &com) {
+        sim.hop.reference = Some(plan(
+            gains,
+            layout,
+            &com,
+            command.heading_velocity,
+            config.reference_dt,
+        ));
+    }
+    match sim.phase {
+        Phase::Stance => {
+            let tau = sim.time - sim.touchdown_time;
+            let reference = sim.hop.reference.as_ref().map_or_else(
+                || [0.0, com.position[0], 0.0, 0.0, com.position[2], 0.0, 0.0],
+                |r| r.at(tau),
+            );
+            let (c, v) = (com.position, com.velocity);
+            let (kp, kd) = (gains.position_gains, gains.velocity_gains);
+            let m = layout.mass;
+            let vy = command.lateral_velocity;
+            let force = [
+                m * (reference[3] + kp[0] * (reference[1] - c[0]) + kd[0] * (reference[2] - v[0])),
+                m * (kp[1] * (vy * tau - c[1]) + kd[1] * (vy - v[1])),
+                (m * (reference[6]
+                    + layout.gravity
+                    + kp[2] * (reference[4] - c[2])
+                    + kd[2] * (reference[5] - v[2])))
+                    .max(0.0),
+            ];
+            baseline::stance_torques(
+                config,
+                &gains.balance,
+                legs,
+                ankle,
+                layout,
+                sim,
+                base,
+                &force,
+                0.0,
+            )
+        }
+        Phase::Flight => {
+            let v = com.heading_velocity;
+            let [kx, ky] = gains.balance.speed_gains;
+            let angle = table.angle(command.heading_velocity);
+            let placement = [
+                -sim.hop.leg_length * angle.sin() + kx * (v[0] - command.heading_velocity),
+                0.5 * sim.stance_duration * v[1] + ky * (v[1] - command.lateral_velocity),
+            ];
+            baseline::flight_torques(
+                config,
+                &gains.balance,
+                legs,
+                layout,
+                sim,
+                base,
+                &com,
+                placement,
+            )
+        }
+    }
+}
+
+/// The SLIP hop of the centre of mass from its touchdown state `com`, at
+/// the commanded `speed` and the descent speed of the desired jump,
+/// sampled every `dt` seconds; a
+/// touchdown the model cannot start from holds the state.
+fn plan(
+    gains: &SlipTrackingConfig,
+    layout: &RobotLayout,
+    com: &ComState,
+    speed: f64,
+    dt: f64,
+) -> HopReference {
+    let p = com.position;
+    let state = [
+        p[0],
+        speed,
+        p[2],
+        -(2.0 * layout.gravity * gains.jump_height).sqrt(),
+    ];
+    let leg_length = p[0].hypot(p[2]);
+    SlipParams::new(layout.mass, leg_length, gains.stiffness, layout.gravity)
+        .and_then(|params| {
+            slip::hop_reference(
+                &params,
+                &state,
+                dt,
+                FlightEnd::TouchdownHeight,
+                &StanceOptions::default(),
+            )
+        })
+        .unwrap_or_else(|_| {
+            HopReference::unfinished(
+                dt,
+                vec![[0.0, p[0], 0.0, 0.0, p[2], 0.0, 0.0]],
+                Some(slip::Failure::IntegrationFailed),
+            )
+        })
+}
