@@ -52,14 +52,22 @@ pub struct RaibertConfig {
 impl Default for RaibertConfig {
     fn default() -> Self {
         Self {
-            balance: BalanceConfig::default(),
-            leg_stiffness: 2e4,
+            balance: BalanceConfig {
+                pitch_reference: 0.0441,
+                hip_pitch_gains: [409.0, 83.9],
+                roll_gains: [340.0, 14.2],
+                ankle_pitch_gains: [-0.392, -0.00342],
+                toe_gains: [400.0, 4.0],
+                foot_offset: [-0.0220, 0.0944, -1.075],
+                speed_gains: [0.122, 0.119],
+            },
+            leg_stiffness: 2.92e4,
             leg_damping: 0.0,
-            energy_gain: 1.0,
+            energy_gain: 1.15,
             max_thrust_stiffness: 4e4,
             max_leg_force: 2000.0,
-            hip_thrust: 0.0,
-            jump_height: 0.04,
+            hip_thrust: 0.0611,
+            jump_height: 0.0412,
         }
     }
 }
@@ -165,4 +173,27 @@ fn thrust(
     let radial =
         (stiffness * (rest - r) - gains.leg_damping * extending).clamp(0.0, gains.max_leg_force);
     u.map(|ui| radial * ui)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_constants_name_the_law_and_the_defaults_are_valid() {
+        RaibertConfig::default().validate().unwrap();
+        let mut config = RaibertConfig::default();
+        config.balance.foot_offset[2] = 0.1;
+        let error = config.validate().unwrap_err().to_string();
+        assert!(error.contains("raibert.balance"), "{error}");
+        let config = RaibertConfig {
+            jump_height: f64::NAN,
+            ..RaibertConfig::default()
+        };
+        assert!(config
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("raibert"));
+    }
 }

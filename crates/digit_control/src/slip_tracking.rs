@@ -21,9 +21,15 @@ use crate::kinematics::LegKinematics;
 use crate::layout::RobotLayout;
 use crate::phase::Phase;
 use crate::simulation::Simulation;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use slip_core::error::{finite, positive, MelpError, Result};
 use slip_core::slip::{self, FlightEnd, HopReference, SlipParams, StanceOptions};
+
+/// Integration tolerances of the table's return maps: its angles are then
+/// good to about 1e-8 rad, far below what a foot placement can use.
+const TABLE_RTOL: f64 = 1e-8;
+const TABLE_ATOL: f64 = 1e-10;
 
 /// The SLIP-tracking controller's constants. Hand-tuned on flat ground at
 /// 0 m/s like the Raibert baseline (see [`crate::raibert::RaibertConfig`]).
@@ -51,14 +57,22 @@ pub struct SlipTrackingConfig {
 impl Default for SlipTrackingConfig {
     fn default() -> Self {
         Self {
-            balance: BalanceConfig::default(),
-            stiffness: 2e4,
-            jump_height: 0.04,
+            balance: BalanceConfig {
+                pitch_reference: 0.0545,
+                hip_pitch_gains: [391.0, 62.4],
+                roll_gains: [411.0, 23.3],
+                ankle_pitch_gains: [-0.885, -0.0853],
+                toe_gains: [400.0, 4.0],
+                foot_offset: [0.0, 0.0986, -0.958],
+                speed_gains: [0.115, 0.100],
+            },
+            stiffness: 3.27e4,
+            jump_height: 0.0318,
             leg_length: 0.985,
-            position_gains: [50.0, 50.0, 100.0],
-            velocity_gains: [10.0, 10.0, 20.0],
+            position_gains: [119.0, 53.6, 258.0],
+            velocity_gains: [17.4, 9.14, 33.8],
             table_speed: 0.8,
-            table_step: 0.05,
+            table_step: 0.1,
         }
     }
 }
@@ -99,10 +113,12 @@ impl TouchdownTable {
         let params = SlipParams::new(mass, config.leg_length, config.stiffness, gravity)?;
         let apex = config.leg_length + config.jump_height;
         let count = (config.table_speed / config.table_step).round() as usize + 1;
+        let options = StanceOptions::with_tolerances(TABLE_RTOL, TABLE_ATOL);
         let angles = (0..count)
+            .into_par_iter()
             .map(|i| {
                 let speed = i as f64 * config.table_step;
-                let roots = slip::fixed_points(&params, speed, apex, &StanceOptions::default())?;
+                let roots = slip::fixed_points(&params, speed, apex, &options)?;
                 roots
                     .into_iter()
                     .min_by(|a, b| a.abs().total_cmp(&b.abs()))
@@ -245,4 +261,68 @@ fn plan(
                 Some(slip::Failure::IntegrationFailed),
             )
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MASS: f64 = 47.9;
+    const GRAVITY: f64 = 9.81;
+
+    fn table() -> TouchdownTable {
+        TouchdownTable::new(&SlipTrackingConfig::default(), MASS, GRAVITY).unwrap()
+    }
+
+    #[test]
+    fn touchdown_angle_is_vertical_at_rest_odd_in_speed_and_leans_back_forward() {
+        let table = table();
+        assert!(table.angle(0.0).abs() < 1e-9);
+        for speed in [0.05, 0.12, 0.3, 0.55] {
+            let forward = table.angle(speed);
+            assert!(forward < 0.0, "{speed} m/s: {forward}");
+            assert_eq!(table.angle(-speed), -forward);
+        }
+        assert!(table.angle(0.3) < table.angle(0.1));
+    }
+
+    #[test]
+    fn table_angles_are_period_one_gaits_of_the_return_map() {
+        let config = SlipTrackingConfig::default();
+        let params = SlipParams::new(MASS, config.leg_length, config.stiffness, GRAVITY).unwrap();
+        let table = table();
+        for speed in [0.1, 0.25, 0.5] {
+            let apex = slip::Apex {
+                speed,
+                height: config.leg_length + config.jump_height,
+            };
+            let next = slip::return_map(
+                &params,
+                &apex,
+                table.angle(speed),
+                &StanceOptions::default(),
+            )
+            .unwrap()
+            .unwrap();
+            assert!((next.speed - speed).abs() < 1e-6, "{speed}: {}", next.speed);
+        }
+    }
+
+    #[test]
+    fn angle_is_linear_between_grid_speeds_and_held_beyond_the_last() {
+        let table = table();
+        let (a, b) = (table.angle(0.1), table.angle(0.2));
+        assert!((table.angle(0.15) - 0.5 * (a + b)).abs() < 1e-12);
+        assert_eq!(table.angle(5.0), table.angle(0.8));
+    }
+
+    #[test]
+    fn bad_tracking_constants_name_the_law() {
+        let config = SlipTrackingConfig {
+            stiffness: -1.0,
+            ..SlipTrackingConfig::default()
+        };
+        let error = TouchdownTable::new(&config, MASS, GRAVITY).unwrap_err();
+        assert!(error.to_string().contains("slip_tracking"), "{error}");
+    }
 }
