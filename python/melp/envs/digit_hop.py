@@ -95,8 +95,15 @@ class DigitHopEnv(gym.Env):
     | max_seconds | float | 15.0 | episode length (s) |
     | terrain_seed | int | 0 | seed of the "rough" height field |
     | controller | dict | {} | controller constants to override (digit.controller.DEFAULT_CONFIG) |
-    | law | str | "melp" | "melp" (the policy's actions), or a hand-tuned baseline of the paper's Table I that **ignores the action**: "raibert" (Raibert's hopping controller), "slip" (task-space SLIP trajectory tracking); see melp.hopping.LAWS |
+    | law | str | "melp" | control law: "melp", "raibert" or "slip" (see below) |
     | render_mode | str \\| None | None | "rgb_array" (offscreen, headless), "human" (viewer) |
+
+    ``law="raibert"`` (Raibert's hopping controller) or ``law="slip"`` (task-space
+    SLIP trajectory tracking) runs a hand-tuned baseline of the paper's Table I
+    instead of the MELP phase controller: it **ignores the action** (``step`` still
+    takes one of the action space), while observation, reward, phases and episode
+    end are the same (``melp.hopping.LAWS``; gains: controller options ``raibert``,
+    ``slip_tracking``).
 
     ``reset(options={"command": (vx, vy, yaw), "schedule": name})``: heading velocity
     (m/s), lateral velocity (m/s), heading yaw (rad), held or scheduled (one of
