@@ -99,7 +99,9 @@ pub(crate) struct HopMemory {
     /// Raibert: the leg's extra stiffness for this thrust (N/m), chosen at
     /// the bottom of the stance.
     pub(crate) thrust_stiffness: Option<f64>,
-    /// SLIP tracking: the reference of the centre of mass.
+    /// SLIP tracking: the speed the hop is planned for (m/s) and the
+    /// reference of the centre of mass.
+    pub(crate) speed: f64,
     pub(crate) reference: Option<HopReference>,
 }
 
@@ -110,6 +112,7 @@ impl Default for HopMemory {
             touchdown_com: [0.0; 3],
             leg_length: 0.0,
             thrust_stiffness: None,
+            speed: 0.0,
             reference: None,
         }
     }
@@ -163,6 +166,7 @@ pub(crate) fn new_hop(sim: &mut Simulation, com: &ComState) -> bool {
         touchdown_com: p,
         leg_length: (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt(),
         thrust_stiffness: None,
+        speed: 0.0,
         reference: None,
     };
     true

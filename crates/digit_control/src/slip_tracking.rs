@@ -1,15 +1,16 @@
 //! Task-space SLIP trajectory tracking on Digit, the second baseline of
 //! the paper's Table I.
 //!
-//! - **Stance:** at each touchdown the core's [`hop_reference`] plans a
+//! - **Stance:** at each touchdown the core's [`slip::hop_reference`] plans a
 //!   SLIP hop of the centre of mass relative to the feet's midpoint (from
-//!   its position then, the commanded speed and the descent speed of the
-//!   desired jump); the legs track it in task space, the force
+//!   its position then, the hop's speed and the descent speed of the
+//!   desired jump; the hop's speed is the measured one moved toward the
+//!   command by at most `speed_step`); the legs track it in task space, the force
 //!   `m (a_ref + K_p e + K_d ė) + m g` made through the leg Jacobians
 //!   ([`crate::baseline`]), with the same torso, roll and ankle regulation
 //!   as the Raibert baseline ([`BalanceConfig`]).
 //! - **Flight:** the feet go to the touchdown angle of the period-one SLIP
-//!   gait at the commanded speed, read from a look-up table built from the
+//!   gait at the hop's speed, read from a look-up table built from the
 //!   core's return map and fixed points ([`TouchdownTable`]), with a speed
 //!   correction `k_ẋ (ẋ − ẋ_d)`.
 
@@ -52,27 +53,31 @@ pub struct SlipTrackingConfig {
     /// `table_step` (negative speeds by symmetry, held beyond the ends).
     pub table_speed: f64,
     pub table_step: f64,
+    /// Largest change (m/s) per hop of the speed a hop is planned for,
+    /// from the centre of mass's speed at touchdown toward the command.
+    pub speed_step: f64,
 }
 
 impl Default for SlipTrackingConfig {
     fn default() -> Self {
         Self {
             balance: BalanceConfig {
-                pitch_reference: 0.0545,
-                hip_pitch_gains: [391.0, 62.4],
-                roll_gains: [411.0, 23.3],
-                ankle_pitch_gains: [-0.885, -0.0853],
+                pitch_reference: 0.0504,
+                hip_pitch_gains: [400.0, 72.7],
+                roll_gains: [386.0, 31.7],
+                ankle_pitch_gains: [-0.921, -0.0971],
                 toe_gains: [400.0, 4.0],
-                foot_offset: [0.0, 0.0986, -0.958],
-                speed_gains: [0.115, 0.100],
+                foot_offset: [0.0, 0.109, -1.04],
+                speed_gains: [0.115, 0.12],
             },
-            stiffness: 3.27e4,
-            jump_height: 0.0318,
-            leg_length: 0.985,
-            position_gains: [119.0, 53.6, 258.0],
-            velocity_gains: [17.4, 9.14, 33.8],
+            stiffness: 3.66e4,
+            jump_height: 0.0288,
+            leg_length: 1.0,
+            position_gains: [131.0, 46.1, 280.0],
+            velocity_gains: [17.2, 9.18, 32.3],
             table_speed: 0.8,
             table_step: 0.1,
+            speed_step: 0.1,
         }
     }
 }
@@ -86,6 +91,7 @@ impl SlipTrackingConfig {
             self.leg_length,
             self.table_speed,
             self.table_step,
+            self.speed_step,
         ] {
             positive("slip_tracking", v)?;
         }
@@ -163,11 +169,14 @@ pub(crate) fn torques(
     let com = baseline::com_state(layout, sim, base);
     let command = sim.schedule.at(sim.time - sim.schedule_start);
     if baseline::new_hop(sim, &com) {
+        let measured = com.velocity[0];
+        let step = gains.speed_step;
+        sim.hop.speed = measured + (command.heading_velocity - measured).clamp(-step, step);
         sim.hop.reference = Some(plan(
             gains,
             layout,
             &com,
-            command.heading_velocity,
+            sim.hop.speed,
             config.reference_dt,
         ));
     }
@@ -206,9 +215,9 @@ pub(crate) fn torques(
         Phase::Flight => {
             let v = com.heading_velocity;
             let [kx, ky] = gains.balance.speed_gains;
-            let angle = table.angle(command.heading_velocity);
+            let angle = table.angle(sim.hop.speed);
             let placement = [
-                -sim.hop.leg_length * angle.sin() + kx * (v[0] - command.heading_velocity),
+                -sim.hop.leg_length * angle.sin() + kx * (v[0] - sim.hop.speed),
                 0.5 * sim.stance_duration * v[1] + ky * (v[1] - command.lateral_velocity),
             ];
             baseline::flight_torques(
