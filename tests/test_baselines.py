@@ -15,6 +15,7 @@ import pytest
 
 import melp  # noqa: F401  (registers melp/DigitHop-v0)
 from melp.digit import FLOOR_GEOM
+from melp.digit.controller import DEFAULT_CONFIG, controller_config
 from melp.hopping import LAWS, HopOptions
 from melp.rollout import BatchRollout
 
@@ -122,6 +123,15 @@ def test_law_option_is_checked() -> None:
         gymnasium.make("melp/DigitHop-v0", law="raibert ")
     with pytest.raises(ValueError, match="raibert"):
         BatchRollout(nsim=1, law="raibert", controller={"raibert": {"leg_stiffness": -1.0}})
+
+
+def test_partial_gain_groups_keep_the_other_tuned_gains() -> None:
+    tuned = DEFAULT_CONFIG["raibert"]
+    config = controller_config({"raibert": {"balance": {"pitch_reference": 0.07}}})
+    assert config["raibert"]["balance"] == {**tuned["balance"], "pitch_reference": 0.07}
+    assert config["raibert"]["jump_height"] == tuned["jump_height"]
+    with pytest.raises(ValueError, match="bogus"):
+        controller_config({"slip_tracking": {"bogus": 1.0}})
 
 
 def test_controller_refuses_the_other_kind_of_step() -> None:

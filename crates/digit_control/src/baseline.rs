@@ -21,7 +21,11 @@ use slip_core::error::{finite, positive, MelpError, Result};
 use slip_core::slip::HopReference;
 
 /// The gains both baselines use to keep the torso upright and the feet
-/// under the robot. Tuned by hand in simulation (see each law's default).
+/// under the robot. Each law has its own tuned set (see its `Default`);
+/// this type's `Default` is only a neutral starting point, which also fills
+/// the fields a partial JSON `balance` leaves out (Python's
+/// `melp.digit.controller.controller_config` merges name by name over the
+/// law's tuned set instead).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BalanceConfig {

@@ -109,11 +109,20 @@ def standing_com_offset(model: mujoco.MjModel) -> list[float]:
 
 
 def controller_config(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """:data:`DEFAULT_CONFIG` with ``overrides``; an unknown name is a ValueError."""
-    config = dict(DEFAULT_CONFIG)
-    for name, value in (overrides or {}).items():
+    """:data:`DEFAULT_CONFIG` with ``overrides``; an unknown name is a ValueError.
+    Groups of constants (``raibert``, ``slip_tracking`` and their ``balance``) are
+    merged name by name, so ``{"raibert": {"jump_height": 0.05}}`` keeps the rest of
+    the Raibert baseline's tuned gains."""
+    return _merged(DEFAULT_CONFIG, overrides or {}, "controller option")
+
+
+def _merged(defaults: Mapping[str, Any], overrides: Mapping[str, Any], what: str) -> dict:
+    config = dict(defaults)
+    for name, value in overrides.items():
         if name not in config:
-            raise ValueError(f"unknown controller option {name!r}; known: {sorted(config)}")
+            raise ValueError(f"unknown {what} {name!r}; known: {sorted(config)}")
+        if isinstance(config[name], dict) and isinstance(value, Mapping):
+            value = _merged(config[name], value, f"{what} {name}:")
         config[name] = value
     return config
 
