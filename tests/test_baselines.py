@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import melp  # noqa: F401  (registers melp/DigitHop-v0)
+from checks import assert_same_bits
 from melp.digit import FLOOR_GEOM
 from melp.digit.controller import DEFAULT_CONFIG, controller_config
 from melp.hopping import LAWS, HopOptions
@@ -145,3 +146,17 @@ def test_controller_refuses_the_other_kind_of_step() -> None:
     qvel = np.zeros((1, raibert.world.model.nv))
     with pytest.raises(ValueError, match="act_law"):
         raibert.controller.step_policy(qpos, qvel, np.zeros((1, 14, 14)))
+
+
+@pytest.mark.parametrize("law", BASELINES)
+def test_baseline_rollouts_are_bitwise_reproducible_at_any_thread_count(law: str) -> None:
+    commands = [(0.0, 0.0, 0.0), (0.2, 0.05, 0.1)]
+    runs = []
+    for nthread in (1, 2, 2):
+        rollout = BatchRollout(nsim=2, nthread=nthread, law=law, max_seconds=0.4)
+        result = rollout.run(commands=commands, log=True)
+        runs.append(result.logs["base_position"])
+    alone = BatchRollout(nsim=1, law=law, max_seconds=0.4).run(commands=commands[1:], log=True)
+    for other in runs[1:]:
+        assert_same_bits(runs[0], other)
+    assert_same_bits(runs[0][:, 1], alone.logs["base_position"][:, 0])
