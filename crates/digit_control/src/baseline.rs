@@ -2,10 +2,10 @@
 //! centre of mass relative to the stance feet, a desired force on it turned
 //! into leg torques through the leg Jacobians, the torso and ankle
 //! regulation in stance, and a flight foot placement tracked through the
-//! leg inverse kinematics ([`crate::flight::track_foot`]).
+//! leg inverse kinematics (`flight::track_foot`).
 //!
 //! Frames: the *hop frame* is the heading frame of the last touchdown with
-//! its origin at the feet's midpoint then ([`Simulation::origin`]); forces
+//! its origin at the feet's midpoint then; forces
 //! are on the robot, in N. The law-specific parts (the stance force and the
 //! foot placement) are in [`crate::raibert`] and [`crate::slip_tracking`].
 

@@ -24,10 +24,20 @@ use crate::simulation::Simulation;
 use serde::{Deserialize, Serialize};
 use slip_core::error::{finite, positive, Result};
 
-/// Raibert's hopping controller's constants. Hand-tuned on flat ground at
-/// 0 m/s: signs found by experiment, then gains varied one at a time (and
-/// by a small random search) for the longest hopping without a fall; see
-/// `tests/test_baselines.py` for what the defaults achieve.
+/// Raibert's hopping controller's constants.
+///
+/// How the defaults were tuned (flat ground, this model, the default phase
+/// machine): the signs of the attitude, roll and ankle terms and their
+/// rough sizes by hand, in a prototype driving MuJoCo directly; a forward
+/// torso lean (`pitch_reference`) and stiff ankles were what stopped the
+/// torso pitching back in flight. Then a local random search (Gaussian
+/// steps of 8–15 % on every gain) on this law, keeping the best score over
+/// 20–30 s episodes at 0, 0.1 (and 0.2, 0.3) m/s: time hopping, flight
+/// phases from MuJoCo's contacts, drift from the command. What they give
+/// (30 s, from the simulator): hops in place at 0 m/s (+0.02 m/s drift),
+/// survives 0.1–0.3 m/s commands but reaches only 0.03–0.11 m/s, falls
+/// after 1.7 s under a 40 N forward push in every stance. Gains tuned for
+/// the phase machine they were tuned with: retune after changing it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RaibertConfig {

@@ -32,8 +32,14 @@ use slip_core::slip::{self, FlightEnd, HopReference, SlipParams, StanceOptions};
 const TABLE_RTOL: f64 = 1e-8;
 const TABLE_ATOL: f64 = 1e-10;
 
-/// The SLIP-tracking controller's constants. Hand-tuned on flat ground at
-/// 0 m/s like the Raibert baseline (see [`crate::raibert::RaibertConfig`]).
+/// The SLIP-tracking controller's constants, tuned like the Raibert
+/// baseline's ([`crate::raibert::RaibertConfig`]: signs by hand, then a
+/// local random search on this law scored on 20–30 s episodes at 0 and
+/// 0.1 m/s with flight phases counted from MuJoCo's contacts). What they
+/// give (30 s, from the simulator): hops in place at 0 m/s (+0.05 m/s
+/// drift), tracks 0.1 m/s (0.094), 0.2 m/s for 18.5 s before falling,
+/// falls after 2.5 s at 0.3 m/s; hops on under a 40 N forward push in every
+/// stance. Retune after changing the phase machine.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SlipTrackingConfig {
