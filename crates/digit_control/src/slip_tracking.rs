@@ -306,7 +306,8 @@ mod tests {
         let config = SlipTrackingConfig::default();
         let params = SlipParams::new(MASS, config.leg_length, config.stiffness, GRAVITY).unwrap();
         let table = table();
-        for speed in [0.1, 0.25, 0.5] {
+        // On the grid the angles are fixed points; between, nearly.
+        for (speed, tolerance) in [(0.1, 1e-6), (0.3, 1e-6), (0.5, 1e-6), (0.25, 1e-3)] {
             let apex = slip::Apex {
                 speed,
                 height: config.leg_length + config.jump_height,
@@ -319,7 +320,11 @@ mod tests {
             )
             .unwrap()
             .unwrap();
-            assert!((next.speed - speed).abs() < 1e-6, "{speed}: {}", next.speed);
+            assert!(
+                (next.speed - speed).abs() < tolerance,
+                "{speed}: {}",
+                next.speed
+            );
         }
     }
 
