@@ -71,6 +71,12 @@ MAX_EPISODE_SECONDS = 3600.0
 MAX_SUBSTEPS = 1000
 """Most physics steps per control period (``control_dt`` over the model's timestep)."""
 RAMP_STEP, RAMP_PERIOD, RAMP_SPAN = 0.1, 5.0, 0.2  # m/s, s, m/s
+LAWS = ("melp", "raibert", "slip")
+"""Control laws (option ``law``): the MELP phase controller driven by a policy, and
+the paper's two hand-tuned baselines, which take no actions: Raibert's hopping
+controller and task-space SLIP trajectory tracking (``digit_control::raibert``,
+``digit_control::slip_tracking``; their gains are the controller options
+``raibert`` and ``slip_tracking``)."""
 YAW_AMPLITUDE, YAW_PERIOD = 0.5, 5.0  # rad, s
 
 
@@ -111,6 +117,7 @@ class HopOptions:
     """Sliding friction of the floor (and terrain); None: the model's (0.7)."""
     actuation_delay: float = 0.0
     """Delay (s) from the controller's output to the motors; a multiple of the control step."""
+    law: str = "melp"
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> HopOptions:
@@ -142,7 +149,11 @@ class HopOptions:
         if not isinstance(self.controller, Mapping):
             raise ValueError(f"controller must be a dict of options, got {self.controller!r}")
         check_episode_options(self._episode_options(seed=0), "HopOptions")
-        set_(self, "controller", controller_config(self.controller))
+        if self.law not in LAWS:
+            raise ValueError(f"law must be one of {LAWS}, got {self.law!r}")
+        if self.controller.get("law", self.law) != self.law:
+            raise ValueError("set the control law with the law option, not controller['law']")
+        set_(self, "controller", controller_config({**self.controller, "law": self.law}))
         _check_transfer(self)
 
     def _episode_options(self, seed: int) -> dict:
@@ -391,6 +402,23 @@ class HopLoop:
         self._pending = None
         return report
 
+    @property
+    def acts_alone(self) -> bool:
+        """Whether the law in force is a hand-tuned baseline (``law`` not "melp"),
+        which acts on the state alone: no actions, no policy."""
+        return self.world.options.law != "melp"
+
+    def first_controls(
+        self, policy: tuple[np.ndarray, np.ndarray | None, np.ndarray | None] | None = None
+    ) -> np.ndarray:
+        """The controls (n, nu) from the reports of :meth:`reset`: of ``policy``
+        ``(weights, mean, std)`` under MELP, of the baseline law otherwise."""
+        if self.acts_alone:
+            return self.controller.act_law()
+        if policy is None:
+            raise ValueError("the MELP law needs a policy (weights, mean, std)")
+        return self.controller.act_policy(*policy)
+
     def step(
         self,
         ctrl: np.ndarray,
@@ -398,9 +426,12 @@ class HopLoop:
     ) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
         """One control period with motor controls ``ctrl`` (n, nu). With ``policy``
         ``(weights, mean, std)`` the controller also acts (one Rust call) and the
-        next controls come back; otherwise ``None`` does."""
+        next controls come back; so do they under a baseline law (which takes no
+        policy: ``step_law``); otherwise ``None`` does."""
         if self.report is None:
             raise ValueError("call reset() before step()")
+        if policy is not None and self.acts_alone:
+            raise ValueError(f"law {self.world.options.law!r} takes no policy")
         sims, world = self.simulations, self.world
         running = ~self.report["terminated"]
         ids = np.flatnonzero(running)
@@ -413,7 +444,9 @@ class HopLoop:
         sims.ctrl[ids] = self._pending[0][ids]
         world.push(sims.xfrc_applied, running & ~self.report["flight"])
         diverged = sims.step(ids, world.substeps)
-        if policy is None:
+        if self.acts_alone:
+            report, ctrl_next = self.controller.step_law(sims.qpos, sims.qvel, diverged)
+        elif policy is None:
             report = self.controller.observe(sims.qpos, sims.qvel, diverged)
             ctrl_next = None
         else:

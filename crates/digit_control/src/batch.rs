@@ -9,10 +9,12 @@
 //!    the observation, reward and termination ([`crate::observation`]);
 //! 2. [`BatchController::act`] (an action per simulation) or
 //!    [`BatchController::act_policy`] (a policy matrix per simulation) turns
-//!    the action into motor controls ([`crate::control`]).
+//!    the action into motor controls ([`crate::control`]); under a baseline
+//!    law ([`Law`]) [`BatchController::act_law`] does, from the state alone.
 
 use crate::ankle::AnkleTransmission;
-use crate::config::ControllerConfig;
+use crate::baseline::HopMemory;
+use crate::config::{ControllerConfig, Law};
 use crate::control;
 use crate::frames::Base;
 use crate::kinematics::LegKinematics;
@@ -20,6 +22,7 @@ use crate::layout::RobotLayout;
 use crate::observation::{self, StepReport};
 use crate::phase::{self, Phase};
 use crate::simulation::Simulation;
+use crate::slip_tracking::TouchdownTable;
 use crate::spaces::{N_ACT, N_OBS};
 use crate::task::{Command, CommandSchedule, EpisodeOptions};
 use rayon::prelude::*;
@@ -36,6 +39,8 @@ pub struct BatchController {
     layout: RobotLayout,
     legs: LegKinematics,
     ankle: AnkleTransmission,
+    /// The SLIP-tracking law's touchdown angles (built for that law only).
+    touchdown_table: Option<TouchdownTable>,
     sims: Vec<Simulation>,
 }
 
@@ -57,11 +62,20 @@ impl BatchController {
             });
         }
         let sim = Simulation::idle(&config, &layout);
+        let touchdown_table = match config.law {
+            Law::Slip => Some(TouchdownTable::new(
+                &config.slip_tracking,
+                layout.mass,
+                layout.gravity,
+            )?),
+            _ => None,
+        };
         Ok(Self {
             config,
             layout,
             legs,
             ankle,
+            touchdown_table,
             sims: vec![sim; nsim],
         })
     }
@@ -134,6 +148,7 @@ impl BatchController {
             sim.action[13] = self.config.initial_stiffness / self.config.stiffness_scale;
             sim.hop_velocity = 0.0;
             sim.ik_guess = [[0.0; 4]; 2];
+            sim.hop = HopMemory::default();
             let base = Base::from_state(&sim.qpos, &sim.qvel);
             let feet = sim.feet_world(&self.legs, &self.layout, &base);
             let soles = sim.sole_heights(&self.legs, &self.layout, &base);
@@ -141,7 +156,13 @@ impl BatchController {
             sim.phase = Phase::Stance;
             phase::touchdown(&self.config, &self.layout, sim, &base, &feet, ground, true);
             sim.liftoff_foot_x = [0.0; 2];
-            reports.push(observation::observe(&self.config, sim, &base, false));
+            reports.push(observation::observe(
+                &self.config,
+                &self.layout,
+                sim,
+                &base,
+                false,
+            ));
         }
         Ok(reports)
     }
@@ -206,14 +227,16 @@ impl BatchController {
                 sim.qvel.copy_from_slice(qvel);
                 let base = Base::from_state(&sim.qpos, &sim.qvel);
                 phase::update(config, legs, layout, sim, &base);
-                observation::observe(config, sim, &base, true)
+                observation::observe(config, layout, sim, &base, true)
             })
             .collect())
     }
 
     /// Motor controls (`nsim × nu`) for the given actions (`nsim × 14`,
     /// the policy's output for the left leg). Ended simulations get zeros.
+    /// MELP law only.
     pub fn act(&mut self, actions: &[f64]) -> Result<Vec<f64>> {
+        self.require_law(true)?;
         length("actions", actions.len(), self.sims.len() * N_ACT)?;
         for (i, a) in actions.chunks(N_ACT).enumerate() {
             if !self.sims[i].done {
@@ -221,15 +244,16 @@ impl BatchController {
             }
         }
         self.controls("actions", |i, _| {
-            std::array::from_fn(|j| actions[i * N_ACT + j])
+            Some(std::array::from_fn(|j| actions[i * N_ACT + j]))
         })
     }
 
     /// Motor controls with each simulation's own policy: `weights` holds
     /// `nsim` row-major 14 × 14 matrices, applied to `(s - mean) / std`. A
     /// policy whose action is not finite is an error naming `weights`, and
-    /// changes nothing.
+    /// changes nothing. MELP law only.
     pub fn act_policy(&mut self, weights: &[f64], mean: &[f64], std: &[f64]) -> Result<Vec<f64>> {
+        self.require_law(true)?;
         length("weights", weights.len(), self.sims.len() * N_ACT * N_OBS)?;
         finite("weights", weights)?;
         length("mean", mean.len(), N_OBS)?;
@@ -240,24 +264,60 @@ impl BatchController {
         }
         self.controls("weights", |i, observation| {
             let w = &weights[i * N_ACT * N_OBS..(i + 1) * N_ACT * N_OBS];
-            std::array::from_fn(|r| {
+            Some(std::array::from_fn(|r| {
                 weighted_sum(&w[r * N_OBS..(r + 1) * N_OBS], observation, mean, std)
-            })
+            }))
         })
     }
 
-    /// The actions of the running simulations (`action_of(i, observation)`),
-    /// checked finite (an error names `source`), then their motor controls.
+    /// Motor controls (`nsim × nu`) of a baseline law (`config.law` Raibert
+    /// or SLIP tracking), from the last observed state alone. Ended
+    /// simulations get zeros.
+    pub fn act_law(&mut self) -> Result<Vec<f64>> {
+        self.require_law(false)?;
+        self.controls("law", |_, _| None)
+    }
+
+    /// `Ok` when the law in force takes actions (MELP) if `actions`, or
+    /// none (a baseline) if not; otherwise an error naming `law`.
+    pub fn require_law(&self, actions: bool) -> Result<()> {
+        let melp = self.config.law == Law::Melp;
+        if melp == actions {
+            return Ok(());
+        }
+        Err(MelpError::Invalid {
+            name: "law",
+            message: if melp {
+                "the MELP law needs actions: use act or act_policy".into()
+            } else {
+                format!(
+                    "the {:?} law takes no actions: use act_law",
+                    self.config.law
+                )
+                .to_lowercase()
+            },
+        })
+    }
+
+    /// The actions of the running simulations (`action_of(i, observation)`;
+    /// `None`: a baseline law's, which takes none), checked finite (an error
+    /// names `source`), then their motor controls.
     fn controls(
         &mut self,
         source: &'static str,
-        action_of: impl Fn(usize, &[f64; N_OBS]) -> [f64; N_ACT] + Sync,
+        action_of: impl Fn(usize, &[f64; N_OBS]) -> Option<[f64; N_ACT]> + Sync,
     ) -> Result<Vec<f64>> {
         let actions: Vec<Option<[f64; N_ACT]>> = self
             .sims
             .par_iter()
             .enumerate()
-            .map(|(i, sim)| (!sim.done).then(|| action_of(i, &sim.observation)))
+            .map(|(i, sim)| {
+                if sim.done {
+                    None
+                } else {
+                    action_of(i, &sim.observation)
+                }
+            })
             .collect();
         let bad = |a: &Option<[f64; N_ACT]>| a.is_some_and(|a| a.iter().any(|v| !v.is_finite()));
         if let Some(i) = actions.iter().position(bad) {
@@ -269,14 +329,18 @@ impl BatchController {
         let nu = self.layout.nu;
         let mut ctrl = vec![0.0; self.sims.len() * nu];
         let (config, legs, ankle, layout) = (&self.config, &self.legs, &self.ankle, &self.layout);
+        let table = self.touchdown_table.as_ref();
         ctrl.par_chunks_mut(nu)
             .zip(self.sims.par_iter_mut())
             .zip(actions.par_iter())
             .for_each(|((ctrl, sim), action)| {
+                if sim.done {
+                    return;
+                }
                 if let Some(action) = action {
                     sim.action = *action;
-                    control::control(config, legs, ankle, layout, sim, ctrl);
                 }
+                control::control(config, legs, ankle, layout, table, sim, ctrl);
             });
         Ok(ctrl)
     }

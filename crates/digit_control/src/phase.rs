@@ -55,7 +55,7 @@ pub(crate) fn touchdown(
     ground_height: f64,
     first: bool,
 ) {
-    let (point, _) = slip_point(config, base);
+    let (point, _) = slip_point(config, layout, base);
     if !first {
         let hop_time = sim.time - sim.touchdown_time;
         let x = sim.in_hop_frame(&point)[0];
@@ -122,7 +122,7 @@ pub(crate) fn update(
     }
     match sim.phase {
         Phase::Stance => {
-            let (point, velocity) = slip_point(config, base);
+            let (point, velocity) = slip_point(config, layout, base);
             let height = sim.in_hop_frame(&point)[2];
             let unloaded = shin_compressions(layout, sim)
                 .iter()

@@ -28,7 +28,8 @@ from melp._core import MIRROR_HINGE_SIGN, BatchController
 
 from . import figures as fig
 from .kinematics import ankle_transmission, leg_kinematics
-from .model import SIDES, sole_corners
+from .model import BASE_BODY, SIDES, sole_corners
+from .standing import standing_state
 
 DEFAULT_CONFIG: dict[str, Any] = _core.default_controller_config()
 """The controller's constants (SI units, rad), by name."""
@@ -93,6 +94,7 @@ def robot_layout(model: mujoco.MjModel) -> dict[str, Any]:
         legs.append({"qpos": qpos(joints), "dof": dof(joints), "motors": motors})
     arms = [f"{side}-{j}" for side in SIDES for j in ARM_JOINTS]
     return {
+        "com_offset": standing_com_offset(model),
         "nq": model.nq,
         "nv": model.nv,
         "nu": model.nu,
@@ -109,10 +111,23 @@ def robot_layout(model: mujoco.MjModel) -> dict[str, Any]:
     }
 
 
+def standing_com_offset(model: mujoco.MjModel) -> list[float]:
+    """The robot's centre of mass in the base frame (m) in the standing pose
+    (about 4.7 cm behind and 4.5 cm below the base origin in this model)."""
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:] = standing_state(model)
+    mujoco.mj_forward(model, data)
+    base = model.body(BASE_BODY).id
+    offset = data.xmat[base].reshape(3, 3).T @ (data.subtree_com[base] - data.xpos[base])
+    return [float(v) for v in offset]
+
+
 def controller_config(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """:data:`DEFAULT_CONFIG` with ``overrides``, checked by the controller: an
     unknown name, a wrong type or a value out of its domain is a ValueError
-    naming the option."""
+    naming the option. Groups of constants (``raibert``, ``slip_tracking`` and
+    their ``balance``) are merged name by name, so ``{"raibert": {"jump_height":
+    0.05}}`` keeps the rest of the Raibert baseline's tuned gains."""
     return _core.controller_config(dict(overrides or {}))
 
 
