@@ -33,10 +33,13 @@ use slip_core::error::{finite, positive, Result};
 /// torso pitching back in flight. Then a local random search (Gaussian
 /// steps of 8–15 % on every gain) on this law, keeping the best score over
 /// 20–30 s episodes at 0, 0.1 (and 0.2, 0.3) m/s: time hopping, flight
-/// phases from MuJoCo's contacts, drift from the command. What they give
-/// (30 s, from the simulator): hops in place at 0 m/s (+0.02 m/s drift),
-/// survives 0.1–0.3 m/s commands but reaches only 0.03–0.11 m/s, falls
-/// after 1.7 s under a 40 N forward push in every stance. Gains tuned for
+/// phases from MuJoCo's contacts, drift from the command, with the
+/// touchdown of a 10 mrad shin deflection alone; they needed no retuning
+/// for the earlier default touchdown (2 mrad, sole near the ground). What
+/// they give with it (30 s, from the simulator): hops in place at 0 m/s
+/// (95 flights, median 0.16 s airborne; 0.01 m/s drift), survives
+/// 0.1–0.3 m/s commands but reaches only 0.01, 0.06 and 0.10 m/s, falls
+/// after 1.6 s under a 40 N forward push in every stance. Gains tuned for
 /// the phase machine they were tuned with: retune after changing it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -36,11 +36,18 @@ const TABLE_ATOL: f64 = 1e-10;
 /// The SLIP-tracking controller's constants, tuned like the Raibert
 /// baseline's ([`crate::raibert::RaibertConfig`]: signs by hand, then a
 /// local random search on this law scored on 20–30 s episodes at 0 and
-/// 0.1 m/s with flight phases counted from MuJoCo's contacts). What they
-/// give (30 s, from the simulator): hops in place at 0 m/s (+0.05 m/s
-/// drift), tracks 0.1 m/s (0.094), 0.2 m/s for 18.5 s before falling,
-/// falls after 2.5 s at 0.3 m/s; hops on under a 40 N forward push in every
-/// stance. Retune after changing the phase machine.
+/// 0.1 m/s with flight phases counted from MuJoCo's contacts), with the
+/// touchdown of a 10 mrad shin deflection alone. The earlier default
+/// touchdown (2 mrad, sole near the ground: the stance starts before the
+/// springs have slowed the fall) made that set fall after 4.3 s in place;
+/// re-tuned by one gain, `stiffness` 3.66e4 → 4.5e4 N/m (screened: 3e4
+/// falls at 0.9 s, 4e4 at 27 s in place, 5e4 keeps hopping but falls at
+/// 13 s under the push; `jump_height` 0.04 also hops, drifting more).
+/// What they give now (30 s, from the simulator): hops in place at 0 m/s
+/// (110 flights, median 0.14 s airborne; +0.05 m/s drift), hops on at
+/// 0.1, 0.2 and 0.3 m/s commands reaching 0.085, 0.17 and 0.24 m/s;
+/// falls after 20.6 s under a 40 N forward push in every stance. Retune
+/// after changing the phase machine.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SlipTrackingConfig {
@@ -77,7 +84,7 @@ impl Default for SlipTrackingConfig {
                 foot_offset: [0.0, 0.109, -1.04],
                 speed_gains: [0.115, 0.12],
             },
-            stiffness: 3.66e4,
+            stiffness: 4.5e4,
             jump_height: 0.0288,
             leg_length: 1.0,
             position_gains: [131.0, 46.1, 280.0],
