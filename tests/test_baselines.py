@@ -16,7 +16,7 @@ import pytest
 import melp  # noqa: F401  (registers melp/DigitHop-v0)
 from checks import assert_same_bits
 from melp.digit import FLOOR_GEOM
-from melp.digit.controller import DEFAULT_CONFIG, controller_config
+from melp.digit.controller import DEFAULT_CONFIG, controller_config, robot_layout
 from melp.hopping import LAWS, HopOptions
 from melp.rollout import BatchRollout
 
@@ -133,6 +133,22 @@ def test_partial_gain_groups_keep_the_other_tuned_gains() -> None:
     assert config["raibert"]["jump_height"] == tuned["jump_height"]
     with pytest.raises(ValueError, match="bogus"):
         controller_config({"slip_tracking": {"bogus": 1.0}})
+    with pytest.raises(ValueError, match=r"controller\.raibert\.balance\.roll_gains\[1\]"):
+        controller_config({"raibert": {"balance": {"roll_gains": [1.0, "stiff"]}}})
+    with pytest.raises(ValueError, match=r"controller\.law must be one of"):
+        controller_config({"law": "pid"})
+    with pytest.raises(ValueError, match="table_step"):  # the table's size is bounded
+        controller_config({"slip_tracking": {"table_step": 1e-9}})
+
+
+def test_one_centre_of_mass_measured_on_the_standing_model() -> None:
+    """The layout's ``com_offset`` (the baselines' point and the SLIP origin
+    ``centre_of_mass``) is MuJoCo's centre of mass of the standing robot; the
+    controller's options hold no second one."""
+    assert "com_offset" not in DEFAULT_CONFIG
+    rollout = BatchRollout(nsim=1, max_seconds=0.01)
+    offset = robot_layout(rollout.world.model)["com_offset"]
+    np.testing.assert_allclose(offset, [-0.047, 0.0, -0.045], atol=0.005)
 
 
 def test_controller_refuses_the_other_kind_of_step() -> None:

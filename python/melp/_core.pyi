@@ -341,7 +341,9 @@ def default_controller_config() -> dict[str, Any]:
 
 def controller_config(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The defaults with ``overrides``, checked: an unknown name, a wrong type or a value
-    out of its domain is a ValueError naming the option (``controller.<name>``)."""
+    out of its domain is a ValueError naming the option (``controller.<name>``). The
+    baselines' groups (``raibert``, ``slip_tracking``, their ``balance``) merge name by
+    name over the tuned defaults; ``law`` is "melp", "raibert" or "slip"."""
 
 def check_episode_options(options: Mapping[str, Any], name: str = "options") -> None:
     """Checks obs_noise, randomize_scales, torque_limit_scale, seed (all optional)."""
@@ -406,6 +408,7 @@ class BatchController:
         """(nsim, nu) motor controls of the baseline law in force (config ``law``
         "raibert" or "slip") from the last observed state; ValueError under "melp"."""
     def step_law(
-        self, qpos: ArrayLike, qvel: ArrayLike
+        self, qpos: ArrayLike, qvel: ArrayLike, diverged: ArrayLike | None = None
     ) -> tuple[dict[str, NDArray[Any]], FloatArray]:
-        """``observe`` then ``act_law`` in one parallel call: ``(reports, ctrl)``."""
+        """``observe`` (with the same ``diverged`` mask) then ``act_law`` in one
+        parallel call: ``(reports, ctrl)``."""
