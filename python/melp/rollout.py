@@ -18,6 +18,9 @@ Rules that matter:
 
 * ``weights[b]`` is the 14 × 14 matrix of simulation ``b``'s policy, applied
   to ``(observation - mean) / std`` (ARS V2's normalizer; identity by default).
+* ``BatchRollout(nsim, law="raibert")`` or ``law="slip"`` runs a hand-tuned
+  baseline of the paper's Table I instead (``melp.hopping.LAWS``): then
+  ``run(weights=None, ...)``; weights given are a ValueError.
 * ``commands`` (B, 3) are (heading velocity m/s, lateral velocity m/s,
   heading yaw rad) per simulation; ``seeds[b]`` seeds simulation ``b`` as
   ``env.reset(seed=seeds[b])`` seeds the environment (default ``0..B-1``).
@@ -95,7 +98,7 @@ class BatchRollout:
 
     def run(
         self,
-        weights: np.ndarray,
+        weights: np.ndarray | None = None,
         mean: np.ndarray | None = None,
         std: np.ndarray | None = None,
         commands: np.ndarray | Sequence[Sequence[float]] | None = None,
@@ -108,11 +111,16 @@ class BatchRollout:
     ) -> RolloutResult:
         """Runs one episode per simulation to its end (or ``max_steps`` control steps)."""
         n, world = self.nsim, self.world
-        weights = np.asarray(weights, dtype=np.float64)
-        if weights.shape != (n, 14, 14):
-            raise ValueError(f"weights must have shape ({n}, 14, 14), got {weights.shape}")
-        if not np.all(np.isfinite(weights)):
-            raise ValueError("weights must be finite")
+        if world.options.law != "melp":
+            if weights is not None:
+                raise ValueError(f"law {world.options.law!r} is a hand-tuned baseline: "
+                                 "it takes no weights (pass weights=None)")  # fmt: skip
+        else:
+            weights = np.asarray(weights, dtype=np.float64)
+            if weights.shape != (n, 14, 14):
+                raise ValueError(f"weights must have shape ({n}, 14, 14), got {weights.shape}")
+            if not np.all(np.isfinite(weights)):
+                raise ValueError("weights must be finite")
         commands = np.zeros((n, 3)) if commands is None else np.asarray(commands, float)
         if commands.shape != (n, 3):
             raise ValueError(f"commands must have shape ({n}, 3), got {commands.shape}")
@@ -152,8 +160,8 @@ class BatchRollout:
         n, loop = self.nsim, self.loop
         report = loop.reset(schedules, seeds, initial_qvel)
         # The first action, from the first observation, without a reward.
-        ctrl = self.controller.act_policy(weights, mean, std)
-        policy = (weights, mean, std)
+        policy = None if loop.acts_alone else (weights, mean, std)
+        ctrl = loop.first_controls(policy)
 
         returns = np.zeros(n)
         lengths = np.zeros(n, dtype=np.int64)

@@ -3,7 +3,9 @@
 //! phase thresholds, reward weights and termination limits.
 
 use crate::phase::TouchdownRule;
+use crate::raibert::RaibertConfig;
 use crate::reference::SlipOrigin;
+use crate::slip_tracking::SlipTrackingConfig;
 use serde::{Deserialize, Serialize};
 use slip_core::error::{finite, positive, MelpError, Result};
 
@@ -31,11 +33,29 @@ pub(crate) fn within(name: &'static str, value: f64, lo: f64, hi: f64) -> Result
     }
 }
 
+/// Which control law turns the state into motor torques: the MELP phase
+/// controller driven by a policy's actions, or one of the paper's two
+/// hand-tuned baselines (no actions). All three share the robot, the phase
+/// machine, the observation, reward and termination.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Law {
+    /// The MELP phase controller (eqs. 6–12) of the policy's actions.
+    #[default]
+    Melp,
+    /// Raibert's hopping controller ([`crate::raibert`]).
+    Raibert,
+    /// Task-space SLIP trajectory tracking ([`crate::slip_tracking`]).
+    Slip,
+}
+
 /// The controller's constants; the paper leaves most unspecified, so
 /// these are this project's documented choices.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
+    /// The control law (default: MELP).
+    pub law: Law,
     /// Control period (s): observation, policy and PD run at `1 / control_dt`.
     /// At most [`MAX_CONTROL_DT`].
     pub control_dt: f64,
@@ -95,13 +115,12 @@ pub struct ControllerConfig {
     /// it shared before).
     pub liftoff_deflection: f64,
     /// The point whose SLIP hop is planned and tracked ([`SlipOrigin`];
-    /// the paper's: `base`) and, for `centre_of_mass`, its offset from the
-    /// base origin (m, base frame): the model's centre of mass standing
-    /// (MuJoCo's `subtree_com` of the standing state, −4.7 cm in x,
-    /// −4.5 cm in z). The default is the base: from the centre of mass the
-    /// warm start, tuned from the base, falls within 3 s at 0 and 0.1 m/s.
+    /// the paper's: `base`). `centre_of_mass` takes the layout's
+    /// [`com_offset`](crate::layout::RobotLayout::com_offset), measured on
+    /// the standing model (−4.7 cm in x, −4.5 cm in z of the base). The
+    /// default is the base: from the centre of mass the warm start, tuned
+    /// from the base, falls within 3 s at 0 and 0.1 m/s.
     pub slip_origin: SlipOrigin,
-    pub com_offset: [f64; 3],
     /// Shortest stance and flight phases (s) before a phase change counts.
     pub min_phase_time: f64,
     /// Sampling period (s) of the SLIP hop reference, in
@@ -116,11 +135,16 @@ pub struct ControllerConfig {
     /// below `min_height` (m above the feet's touchdown height).
     pub max_tilt: f64,
     pub min_height: f64,
+    /// The baselines' constants (used when `law` selects them; the flight
+    /// PD `leg_kp`, `leg_kd` and the hip-yaw gains are shared).
+    pub raibert: RaibertConfig,
+    pub slip_tracking: SlipTrackingConfig,
 }
 
 impl Default for ControllerConfig {
     fn default() -> Self {
         Self {
+            law: Law::Melp,
             control_dt: 1e-3,
             torque_scale_p: [40.0, 60.0, 80.0],
             torque_scale_v: [10.0, 10.0, 20.0],
@@ -141,13 +165,14 @@ impl Default for ControllerConfig {
             touchdown_clearance: 0.015,
             liftoff_deflection: 0.01,
             slip_origin: SlipOrigin::Base,
-            com_offset: [-0.047, 0.0, -0.045],
             min_phase_time: 0.05,
             reference_dt: 1e-3,
             reward_weights: [100.0, 100.0, 30.0, 10.0],
             flight_reward: 0.2,
             max_tilt: 0.6,
             min_height: 0.55,
+            raibert: RaibertConfig::default(),
+            slip_tracking: SlipTrackingConfig::default(),
         }
     }
 }
@@ -195,7 +220,6 @@ impl ControllerConfig {
         finite("foot_offset", &self.foot_offset)?;
         finite("ankle_offset", &self.ankle_offset)?;
         finite("jump_height", &self.jump_height)?;
-        finite("com_offset", &self.com_offset)?;
         for (name, v) in [
             ("touchdown_deflection", self.touchdown_deflection),
             ("touchdown_clearance", self.touchdown_clearance),
@@ -213,7 +237,8 @@ impl ControllerConfig {
                 message: "lower bound must be below the upper bound".into(),
             });
         }
-        Ok(())
+        self.raibert.validate()?;
+        self.slip_tracking.validate()
     }
 }
 

@@ -46,6 +46,10 @@ pub struct RobotLayout {
     /// frame); the right sole is their mirror image. The phase machine
     /// finds the feet's height above the ground from them.
     pub sole_corners: [[f64; 3]; 4],
+    /// The robot's centre of mass in the base frame (m), measured on the
+    /// standing model: the point the baselines control, and the SLIP
+    /// origin `centre_of_mass` ([`crate::reference::SlipOrigin`]).
+    pub com_offset: [f64; 3],
 }
 
 /// Index of each joint in a leg's joint lists ([`LegLayout::qpos`],
@@ -94,6 +98,7 @@ impl RobotLayout {
         length("layout.ctrl_limit", self.ctrl_limit.len(), self.nu)?;
         finite("layout.arm_targets", &self.arm_targets)?;
         finite("layout.sole_corners", self.sole_corners.as_flattened())?;
+        finite("layout.com_offset", &self.com_offset)?;
         for (name, values) in [
             ("layout.gear", &self.gear),
             ("layout.ctrl_limit", &self.ctrl_limit),

@@ -5,6 +5,7 @@
 
 use crate::config::ControllerConfig;
 use crate::frames::{to_heading, wrap_angle, Base};
+use crate::layout::RobotLayout;
 use crate::phase::Phase;
 use crate::reference::slip_point;
 use crate::simulation::Simulation;
@@ -38,6 +39,7 @@ pub struct StepReport {
 /// observation and the termination in `sim`.
 pub(crate) fn observe(
     config: &ControllerConfig,
+    layout: &RobotLayout,
     sim: &mut Simulation,
     base: &Base,
     rewarded: bool,
@@ -45,7 +47,7 @@ pub(crate) fn observe(
     let command = sim.schedule.at(sim.time - sim.schedule_start);
     let tau = sim.time - sim.touchdown_time;
     let reference = sim.reference.at(tau);
-    let (point, point_velocity) = slip_point(config, base);
+    let (point, point_velocity) = slip_point(config, layout, base);
     let position = sim.in_hop_frame(&point);
     let velocity = to_heading(sim.origin_yaw, &point_velocity);
     let heading_velocity = to_heading(base.yaw, &base.velocity)[0];

@@ -20,18 +20,30 @@ pub enum SlipOrigin {
     /// The base origin, as in the paper ("the centre of mass can be
     /// reasonably approximated to be the base frame", section II.A).
     Base,
-    /// The centre of mass, taken at `com_offset` from the base origin
-    /// (fixed in the base frame: the legs are light).
+    /// The centre of mass, taken at the layout's `com_offset` from the
+    /// base origin (fixed in the base frame: the legs are light).
     CentreOfMass,
 }
 
 /// The hop's point ([`SlipOrigin`]) of a robot with this `base`: its
 /// position (m) and velocity (m/s), world frame.
-pub(crate) fn slip_point(config: &ControllerConfig, base: &Base) -> ([f64; 3], [f64; 3]) {
-    let r = match config.slip_origin {
-        SlipOrigin::Base => return (base.position, base.velocity),
-        SlipOrigin::CentreOfMass => config.com_offset,
-    };
+pub(crate) fn slip_point(
+    config: &ControllerConfig,
+    layout: &RobotLayout,
+    base: &Base,
+) -> ([f64; 3], [f64; 3]) {
+    match config.slip_origin {
+        SlipOrigin::Base => (base.position, base.velocity),
+        SlipOrigin::CentreOfMass => centre_of_mass(layout, base),
+    }
+}
+
+/// The robot's centre of mass: the layout's `com_offset` fixed in the base
+/// frame (the legs' motion moves it by about a centimetre while hopping).
+/// Its position (m) and velocity (m/s, including the base's rotation),
+/// world frame.
+pub(crate) fn centre_of_mass(layout: &RobotLayout, base: &Base) -> ([f64; 3], [f64; 3]) {
+    let r = layout.com_offset;
     let w = base.angular_velocity;
     let spin = [
         w[1] * r[2] - w[2] * r[1],
@@ -100,15 +112,18 @@ mod tests {
     fn the_centre_of_mass_turns_and_moves_with_the_base() {
         let config = ControllerConfig {
             slip_origin: SlipOrigin::CentreOfMass,
-            com_offset: [-0.05, 0.0, -0.04],
             ..ControllerConfig::default()
+        };
+        let layout = RobotLayout {
+            com_offset: [-0.05, 0.0, -0.04],
+            ..crate::testing::layout()
         };
         // The base yawed by 90°, spinning at 2 rad/s about its z, moving up.
         let (s, c) = std::f64::consts::FRAC_PI_4.sin_cos();
         let qpos = [1.0, 2.0, 1.0, c, 0.0, 0.0, s];
         let qvel = [0.0, 0.0, 0.5, 0.0, 0.0, 2.0];
         let base = Base::from_state(&qpos, &qvel);
-        let (p, v) = slip_point(&config, &base);
+        let (p, v) = slip_point(&config, &layout, &base);
         let expected_p = [1.0, 2.0 - 0.05, 1.0 - 0.04];
         // ω × r in the base frame: (0, 0, 2) × (-0.05, 0, -0.04) = (0, -0.1, 0),
         // the world's +x after the yaw.
@@ -120,7 +135,7 @@ mod tests {
         let base_origin = ControllerConfig::default();
         assert_eq!(base_origin.slip_origin, SlipOrigin::Base);
         assert_eq!(
-            slip_point(&base_origin, &base),
+            slip_point(&base_origin, &layout, &base),
             (base.position, base.velocity)
         );
     }

@@ -7,9 +7,12 @@
 //! integer. Values are checked for their domain (finite, positive, within
 //! bounds) once, by the core's `validate`, after conversion.
 
+use digit_control::baseline::BalanceConfig;
+use digit_control::raibert::RaibertConfig;
+use digit_control::slip_tracking::SlipTrackingConfig;
 use digit_control::{
-    Command, CommandSchedule, ControllerConfig, EpisodeOptions, LegLayout, RobotLayout, SlipOrigin,
-    TouchdownRule,
+    Command, CommandSchedule, ControllerConfig, EpisodeOptions, Law, LegLayout, RobotLayout,
+    SlipOrigin, TouchdownRule,
 };
 use pyo3::conversion::FromPyObjectOwned;
 use pyo3::exceptions::PyValueError;
@@ -19,6 +22,13 @@ use pyo3::types::{PyBool, PyDict, PyString};
 /// A Python value of a known shape into `Self`, naming `path` on failure.
 pub trait Field: Sized {
     fn extract_field(value: &Bound<'_, PyAny>, path: &str) -> PyResult<Self>;
+
+    /// `value` over `base`: a struct given as a dict keeps the fields of
+    /// `base` the dict leaves out, at every depth; any other value replaces
+    /// `base` whole.
+    fn merge_field(value: &Bound<'_, PyAny>, path: &str, _base: &Self) -> PyResult<Self> {
+        Self::extract_field(value, path)
+    }
 }
 
 /// `repr(value)`, shortened to a line.
@@ -142,6 +152,7 @@ trait NameOf {
 
 by_name!(TouchdownRule { "shin_spring" => ShinSpring, "shin_spring_near_ground" => ShinSpringNearGround });
 by_name!(SlipOrigin { "base" => Base, "centre_of_mass" => CentreOfMass });
+by_name!(Law { "melp" => Melp, "raibert" => Raibert, "slip" => Slip });
 
 /// `value` as a dict whose keys are all in `known`.
 fn dict<'a, 'py>(
@@ -167,18 +178,23 @@ fn dict<'a, 'py>(
 
 /// Implements [`Field`] for a struct read from a dict, listing every field
 /// (the struct literal makes the compiler check that none is missing):
-/// `defaults` takes a missing key from `Default`, `required` rejects it.
+/// `defaults` takes a missing key from `Default` (or, nested, from the
+/// enclosing struct's value: `{"raibert": {"balance": {"roll_gains": ..}}}`
+/// keeps the rest of the Raibert law's tuned gains), `required` rejects it.
 macro_rules! from_dict {
     (defaults $ty:ident { $($field:ident),* $(,)? }) => {
         impl Field for $ty {
             fn extract_field(value: &Bound<'_, PyAny>, path: &str) -> PyResult<Self> {
+                Self::merge_field(value, path, &<$ty>::default())
+            }
+
+            fn merge_field(value: &Bound<'_, PyAny>, path: &str, base: &Self) -> PyResult<Self> {
                 let dict = dict(value, path, &[$(stringify!($field)),*])?;
-                let default = <$ty>::default();
                 Ok($ty {
                     $($field: match dict.get_item(stringify!($field))? {
-                        Some(v) => Field::extract_field(
-                            &v, &format!("{path}.{}", stringify!($field)))?,
-                        None => default.$field,
+                        Some(v) => Field::merge_field(
+                            &v, &format!("{path}.{}", stringify!($field)), &base.$field)?,
+                        None => base.$field.clone(),
                     },)*
                 })
             }
@@ -202,11 +218,23 @@ macro_rules! from_dict {
 }
 
 from_dict!(defaults ControllerConfig {
-    control_dt, torque_scale_p, torque_scale_v, foot_scale, foot_offset, ankle_offset,
+    law, control_dt, torque_scale_p, torque_scale_v, foot_scale, foot_offset, ankle_offset,
     leg_kp, leg_kd, hip_yaw_gains, toe_gains, arm_gains, stiffness_scale, stiffness_bounds,
     initial_stiffness, jump_height, touchdown_rule, touchdown_deflection, touchdown_clearance,
-    liftoff_deflection, min_phase_time, slip_origin, com_offset, reference_dt, reward_weights,
-    flight_reward, max_tilt, min_height,
+    liftoff_deflection, min_phase_time, slip_origin, reference_dt, reward_weights,
+    flight_reward, max_tilt, min_height, raibert, slip_tracking,
+});
+from_dict!(defaults BalanceConfig {
+    pitch_reference, hip_pitch_gains, roll_gains, ankle_pitch_gains, toe_gains, foot_offset,
+    speed_gains,
+});
+from_dict!(defaults RaibertConfig {
+    balance, leg_stiffness, leg_damping, energy_gain, max_thrust_stiffness, max_leg_force,
+    hip_thrust, jump_height,
+});
+from_dict!(defaults SlipTrackingConfig {
+    balance, stiffness, jump_height, leg_length, position_gains, velocity_gains, table_speed,
+    table_step, speed_step,
 });
 from_dict!(defaults Command { heading_velocity, lateral_velocity, heading_yaw });
 from_dict!(defaults CommandSchedule {
@@ -216,48 +244,55 @@ from_dict!(defaults EpisodeOptions { obs_noise, randomize_scales, torque_limit_s
 from_dict!(required LegLayout { qpos, dof, motors });
 from_dict!(required RobotLayout {
     nq, nv, nu, legs, arm_qpos, arm_dof, arm_motors, arm_targets, gear, ctrl_limit, mass,
-    gravity, sole_corners,
+    gravity, sole_corners, com_offset,
 });
 
-/// The controller's constants as a dict (lists for the arrays).
+/// A struct back into a dict of its fields (see `to_dict!`).
+trait ToDict {
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>>;
+}
+
+/// Implements [`ToDict`]: numbers and arrays as they are (lists), enums by
+/// name (`named`), nested structs as dicts (`nested`). Destructuring (no
+/// `..`) makes the compiler check that no field is left out.
+macro_rules! to_dict {
+    ($ty:ident { $($field:ident),* ; named $($named:ident),* ; nested $($nested:ident),* $(,)? }) => {
+        impl ToDict for $ty {
+            fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                let d = PyDict::new(py);
+                let $ty { $($field,)* $($named,)* $($nested,)* } = self;
+                $(d.set_item(stringify!($field), $field)?;)*
+                $(d.set_item(stringify!($named), $named.name_of())?;)*
+                $(d.set_item(stringify!($nested), $nested.to_dict(py)?)?;)*
+                Ok(d)
+            }
+        }
+    };
+}
+
+to_dict!(ControllerConfig {
+    control_dt, torque_scale_p, torque_scale_v, foot_scale, foot_offset, ankle_offset, leg_kp,
+    leg_kd, hip_yaw_gains, toe_gains, arm_gains, stiffness_scale, stiffness_bounds,
+    initial_stiffness, jump_height, touchdown_deflection, touchdown_clearance, liftoff_deflection,
+    min_phase_time, reference_dt, reward_weights, flight_reward, max_tilt, min_height;
+    named law, touchdown_rule, slip_origin;
+    nested raibert, slip_tracking,
+});
+to_dict!(BalanceConfig {
+    pitch_reference, hip_pitch_gains, roll_gains, ankle_pitch_gains, toe_gains, foot_offset,
+    speed_gains; named; nested
+});
+to_dict!(RaibertConfig {
+    leg_stiffness, leg_damping, energy_gain, max_thrust_stiffness, max_leg_force, hip_thrust,
+    jump_height; named; nested balance
+});
+to_dict!(SlipTrackingConfig {
+    stiffness, jump_height, leg_length, position_gains, velocity_gains, table_speed, table_step,
+    speed_step; named; nested balance
+});
+
+/// The controller's constants as a dict (lists for the arrays, enums by
+/// name, the baselines' groups as nested dicts).
 pub fn config_dict<'py>(py: Python<'py>, c: &ControllerConfig) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    macro_rules! put {
-        ($($field:ident),* ; $($named:ident),* $(,)?) => {
-            // Destructuring (no `..`) makes the compiler check completeness.
-            let ControllerConfig { $($field,)* $($named),* } = c;
-            $(d.set_item(stringify!($field), $field)?;)*
-            $(d.set_item(stringify!($named), $named.name_of())?;)*
-        };
-    }
-    put!(
-        control_dt,
-        torque_scale_p,
-        torque_scale_v,
-        foot_scale,
-        foot_offset,
-        ankle_offset,
-        leg_kp,
-        leg_kd,
-        hip_yaw_gains,
-        toe_gains,
-        arm_gains,
-        stiffness_scale,
-        stiffness_bounds,
-        initial_stiffness,
-        jump_height,
-        touchdown_deflection,
-        touchdown_clearance,
-        liftoff_deflection,
-        min_phase_time,
-        com_offset,
-        reference_dt,
-        reward_weights,
-        flight_reward,
-        max_tilt,
-        min_height;
-        touchdown_rule,
-        slip_origin,
-    );
-    Ok(d)
+    c.to_dict(py)
 }

@@ -98,7 +98,15 @@ class DigitHopEnv(gym.Env):
     | max_seconds | float | 15.0 | episode length (s), in (0, 3600] |
     | terrain_seed | int | 0 | seed of the "rough" height field |
     | controller | dict | {} | controller constants to override (digit.controller.DEFAULT_CONFIG) |
+    | law | str | "melp" | control law: "melp", "raibert" or "slip" (see below) |
     | render_mode | str \\| None | None | "rgb_array" (offscreen, headless), "human" (viewer) |
+
+    ``law="raibert"`` (Raibert's hopping controller) or ``law="slip"`` (task-space
+    SLIP trajectory tracking) runs a hand-tuned baseline of the paper's Table I
+    instead of the MELP phase controller: it **ignores the action** (``step`` still
+    takes one of the action space), while observation, reward, phases and episode
+    end are the same (``melp.hopping.LAWS``; gains: controller options ``raibert``,
+    ``slip_tracking``).
 
     ``reset(options={"command": (vx, vy, yaw), "schedule": name})``: heading velocity
     (m/s), lateral velocity (m/s), heading yaw (rad), held or scheduled (one of
@@ -126,6 +134,7 @@ class DigitHopEnv(gym.Env):
         max_seconds: float = 15.0,
         terrain_seed: int = 0,
         controller: dict[str, Any] | None = None,
+        law: str = "melp",
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -145,7 +154,7 @@ class DigitHopEnv(gym.Env):
             slope_deg=slope_deg, step_height=step_height, push_force=push_force,
             obs_noise=obs_noise, randomize_scales=randomize_scales,
             torque_limit_scale=torque_limit_scale, max_seconds=max_seconds,
-            terrain_seed=terrain_seed, controller=controller or {},
+            terrain_seed=terrain_seed, controller=controller or {}, law=law,
         ))  # fmt: skip
         self.model = self.world.model
         self.data = mujoco.MjData(self.model)
@@ -157,6 +166,7 @@ class DigitHopEnv(gym.Env):
         self.action_space = gym.spaces.Box(-10.0, 10.0, (14,), np.float64)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.world.control_dt / 20)}
         self._report: dict[str, np.ndarray] | None = None
+        self._ctrl: np.ndarray | None = None  # a baseline's next controls
         self._steps = 0
         self._renderer: mujoco.Renderer | None = None
         self._viewer = None
@@ -172,6 +182,7 @@ class DigitHopEnv(gym.Env):
         episode_seed = self.world.episode_seed(self.np_random)
         schedule = self.world.schedule(command, options.get("schedule", "constant"), episode_seed)
         self._report = self._loop.reset([schedule], [episode_seed])
+        self._ctrl = self._loop.first_controls() if self._loop.acts_alone else None
         self._steps = 0
         if self.render_mode == "human":
             self.render()
@@ -183,8 +194,10 @@ class DigitHopEnv(gym.Env):
             raise ValueError(f"action must have shape (14,), got {action.shape}")
         if self._report is None:
             raise ValueError("call reset() before step()")
-        ctrl = self.controller.act(action[None])
-        self._report, _ = self._loop.step(ctrl)
+        if self._loop.acts_alone:  # a hand-tuned baseline: the action is ignored
+            self._report, self._ctrl = self._loop.step(self._ctrl)
+        else:
+            self._report, _ = self._loop.step(self.controller.act(action[None]))
         self._steps += 1
         terminated = bool(self._report["terminated"][0])
         truncated = not terminated and self._steps >= self.world.max_steps
