@@ -36,4 +36,12 @@ random search. It hops on flat ground at 0 and 0.1 m/s (the README has the
 figures) and falls within a few seconds at 0.2 m/s: a starting point for ARS,
 as the paper's "sub-optimal policy that is able to hop for a step or two"."""
 
-__all__ = ["DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]
+DIGIT_TRAINED = Path(__file__).with_name("policies") / "digit_trained.json"
+"""The best policy so far of the project's ARS run (``training/digit-trained``: its
+command, configuration, code version, learning curve and resumable checkpoint):
+65 iterations from :data:`DIGIT_WARM_START` with the ``physical`` mask. Better
+than the warm start in ``python -m melp.eval`` (faster perpetual hopping, a
+third of its drift, half its velocity-tracking error) but still short of the
+paper's trained policy; the run goes on (``--resume training/digit-trained``)."""
+
+__all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]

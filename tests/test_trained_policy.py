@@ -1,0 +1,32 @@
+"""The shipped trained policy (``melp.policy.DIGIT_TRAINED``) hops, from MuJoCo's state."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from melp.policy import DIGIT_TRAINED, DIGIT_WARM_START, SparseLinearPolicy
+from melp.rollout import BatchRollout
+
+
+@pytest.mark.slow
+def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_m_per_s_with_real_flights():
+    weights = SparseLinearPolicy.load(DIGIT_TRAINED).weights
+    commands = [(0.0, 0.0, 0.0), (0.1, 0.0, 0.0)]
+    rollout = BatchRollout(nsim=2, max_seconds=10.0)
+    result = rollout.run(np.stack([weights] * 2), commands=commands, log=True)
+    assert not result.diverged.any()
+    np.testing.assert_array_equal(result.lengths, rollout.world.max_steps)  # no fall
+    airborne = ~result.logs["foot_contact"].any(axis=2)  # (T, 2): neither sole down
+    flights = (np.diff(airborne.astype(int), axis=0) == 1).sum(axis=0)
+    assert np.all(flights >= 15), flights  # a hop every ~0.4 s, both feet off the floor
+    base_height = result.logs["base_position"][:, :, 2]
+    assert base_height.min() > 0.8, base_height.min()
+
+
+def test_the_trained_policy_is_the_warm_start_improved_on_its_mask():
+    trained, warm = SparseLinearPolicy.load(DIGIT_TRAINED), SparseLinearPolicy.load(DIGIT_WARM_START)
+    assert trained.weights.shape == warm.weights.shape == (14, 14)
+    assert np.all(np.isfinite(trained.weights))
+    assert not np.array_equal(trained.weights, warm.weights)
+    assert np.all(trained.weights[~trained.mask] == 0.0)
