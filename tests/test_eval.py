@@ -12,7 +12,6 @@ import pytest
 
 from melp.eval import METRIC_KEYS, EvalConfig, evaluate, markdown_table, resolve_controller
 from melp.eval.__main__ import main
-from melp.eval.controllers import has_baselines
 from melp.eval.metrics import majority, median, touchdown_indices
 from melp.hopping import HopOptions, HopWorld
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
@@ -70,22 +69,22 @@ def test_bad_seeds_and_unknown_flags_are_one_line_errors(capsys, tmp_path):
     _bad(["--model-path", str(not_a_model)], capsys, tmp_path, "melp.eval: error:")
 
 
-def test_trained_without_a_shipped_policy_says_so(capsys, tmp_path):
+def test_trained_resolves_to_the_shipped_policy_or_says_there_is_none(
+    capsys, tmp_path, monkeypatch
+):
     import melp.policy
 
-    if getattr(melp.policy, "DIGIT_TRAINED", None) is not None:
-        pytest.skip("this build ships a trained policy")
+    controller = resolve_controller("trained")
+    assert controller.law == "melp" and controller.source == str(melp.policy.DIGIT_TRAINED)
+    monkeypatch.setattr(melp.policy, "DIGIT_TRAINED", tmp_path / "none.json")
     _bad(["--controllers", "trained"], capsys, tmp_path, "ships no trained policy")
 
 
 @pytest.mark.parametrize("name", ["raibert", "slip"])
-def test_baselines_resolve_to_a_law_or_say_they_are_missing(name, capsys, tmp_path):
-    if has_baselines():
-        controller = resolve_controller(name)
-        assert controller.law == name and controller.world_options() == {"law": name}
-        assert controller.run_arguments(4) == {"weights": None}
-    else:
-        _bad(["--controllers", name], capsys, tmp_path, "not available in this build")
+def test_baselines_resolve_to_their_law(name):
+    controller = resolve_controller(name)
+    assert controller.law == name and controller.world_options() == {"law": name}
+    assert controller.run_arguments(4) == {"weights": None}
 
 
 # --- the parts ----------------------------------------------------------------------

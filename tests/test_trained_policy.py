@@ -25,7 +25,8 @@ def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_m_per_s_with_real_flig
 
 
 def test_the_trained_policy_is_the_warm_start_improved_on_its_mask():
-    trained, warm = SparseLinearPolicy.load(DIGIT_TRAINED), SparseLinearPolicy.load(DIGIT_WARM_START)
+    trained = SparseLinearPolicy.load(DIGIT_TRAINED)
+    warm = SparseLinearPolicy.load(DIGIT_WARM_START)
     assert trained.weights.shape == warm.weights.shape == (14, 14)
     assert np.all(np.isfinite(trained.weights))
     assert not np.array_equal(trained.weights, warm.weights)

@@ -29,7 +29,6 @@ from typing import Any
 import numpy as np
 
 import melp.policy
-from melp.hopping import HopOptions
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 
 BASELINES = ("raibert", "slip")
@@ -63,11 +62,6 @@ class Controller:
             "mean": self.policy.observation_mean,
             "std": self.policy.observation_std,
         }
-
-
-def has_baselines() -> bool:
-    """Whether this build's world has the ``law`` option (the Table I baselines)."""
-    return "law" in {f.name for f in dataclasses.fields(HopOptions)}
 
 
 def load_policy(path: str | Path, name: str | None = None) -> SparseLinearPolicy:
@@ -108,11 +102,6 @@ def resolve_controller(name: str) -> Controller:
             )
         return Controller(name, "melp", load_policy(path, name), str(path))
     if name in BASELINES:
-        if not has_baselines():
-            raise ValueError(
-                f"controller {name!r} is not available in this build "
-                "(melp.hopping.HopOptions has no 'law' option)"
-            )
         return Controller(name, name, None, f"law={name}")
     if name.endswith(".json") or Path(name).is_file():
         return Controller(name, "melp", load_policy(name), str(Path(name)))
