@@ -518,6 +518,9 @@ TARGETS = [
             {"options": {"controller": {"control_dt": 1e6}}},
             {"options": {"max_seconds": 1e300}},
             {"options": {"push_force": (float("inf"), 0.0, 0.0)}},
+            # math.isfinite raised OverflowError on an int too large for a float.
+            {"options": {"step_height": 10**400}},
+            {"options": {"mass_scale": -(10**400)}},
         ),
     ),
     Target(
@@ -531,7 +534,14 @@ TARGETS = [
         ),
         controller_config_of,
         check_config,
-        known_cases=({"overrides": {"control_dt": float("nan")}}, {"overrides": {"law": "nope"}}),
+        known_cases=(
+            {"overrides": {"control_dt": float("nan")}},
+            {"overrides": {"law": "nope"}},
+            # Converted by dict() before the core's check: a message naming nothing.
+            {"overrides": "1.0"},
+            {"overrides": object()},
+            {"overrides": []},
+        ),
     ),
     Target(
         "rollout.BatchRollout",
@@ -559,6 +569,9 @@ TARGETS = [
             {"weights": np.full((NSIM, 14, 14), 1e300), "max_steps": 5},
             {"weights": np.zeros((NSIM, 14, 14)), "std": np.full(14, 1e-300), "max_steps": 5},
             {"weights": np.zeros((NSIM, 14, 14)), "max_steps": 2**63},
+            # TypeErrors naming nothing, from numpy's conversion.
+            {"weights": np.zeros((NSIM, 14, 14)), "max_steps": 2, "commands": object()},
+            {"weights": [[object()]], "max_steps": 2},
         ),
     ),
     Target(
@@ -573,12 +586,52 @@ TARGETS = [
         env_episode,
         known_cases=(
             {"seed": 0, "reset_options": {}, "actions": [np.full(14, 1e300)] * 3},
+            # A failed reset re-seeded the generator.
             {"seed": 0, "reset_options": {"command": [np.nan, 0, 0]}, "actions": [np.zeros(14)]},
+            {"seed": None, "reset_options": {"command": None}, "actions": [np.zeros(14)]},
+            # gymnasium's own error (not a ValueError) for a bad seed; an unnamed
+            # ValueError for an action that is not numbers.
+            {"seed": -1, "reset_options": {}, "actions": [b"x", np.zeros(14)]},
+            {"seed": np.int64(3), "reset_options": {}, "actions": [object(), "1.0"]},
         ),
     ),
     Target(
         "_core.BatchController.methods",
         CONTROLLER_CASES,
         controller_calls,
+        known_cases=(
+            # Checked after observing: the failed step had ended both episodes.
+            {
+                "calls": [
+                    (
+                        "step_policy",
+                        (
+                            Standing("qpos", 0.0),
+                            Standing("qvel", 0.0),
+                            np.zeros((NSIM, 14, 14)),
+                            np.full(14, np.inf),
+                            None,
+                            np.ones(NSIM, dtype=bool),
+                        ),
+                    )
+                ]
+            },
+            {
+                "calls": [
+                    (
+                        "step_policy",
+                        (
+                            Standing("qpos", 0.0),
+                            Standing("qvel", 0.0),
+                            np.zeros((NSIM, 14, 14)),
+                            None,
+                            -np.ones(14),
+                            None,
+                        ),
+                    )
+                ]
+            },
+            {"calls": [("set_command", (1, np.nan, 0.0, 0.0)), ("act_law", ())]},
+        ),  # fmt: skip
     ),
 ]

@@ -5,7 +5,7 @@ controller_config, each in its own subprocess, give a clear error or a
 correct finite answer; no abort, panic, hang, slow call or silent non-finite
 result.
 
-``MELP_FUZZ_EXAMPLES`` sets the hypothesis examples per target (default 30:
+``MELP_FUZZ_EXAMPLES`` sets the hypothesis examples per target (default 40:
 each target process compiles the model); ``MELP_FUZZ_REPORT=path.jsonl``
 appends each target's tally there.
 """
@@ -15,13 +15,16 @@ from __future__ import annotations
 import json
 import os
 
+import numpy as np
 import pytest
 
 import fuzz_digit
 from fuzz_runner import run_target
 from melp._core import BatchController
+from melp.digit.controller import make_controller
+from melp.hopping import HopOptions, HopWorld
 
-EXAMPLES = int(os.environ.get("MELP_FUZZ_EXAMPLES", "30"))
+EXAMPLES = int(os.environ.get("MELP_FUZZ_EXAMPLES", "40"))
 
 
 @pytest.mark.parametrize("name", [t.name for t in fuzz_digit.TARGETS])
@@ -41,3 +44,24 @@ def test_the_controller_target_calls_every_public_method():
     methods -= {"nsim", "config"}  # properties
     drawn = fuzz_digit.CONTROLLER_METHODS
     assert methods <= drawn, f"no fuzz case calls {sorted(methods - drawn)}"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="step_policy observes, then finds the policy's action non-finite: the failed "
+    "call has advanced the episodes (making it atomic needs a snapshot of the "
+    "simulations in the hot loop, or computing the actions before committing)",
+)
+def test_a_step_policy_failing_on_a_non_finite_action_changes_nothing():
+    world = HopWorld(HopOptions(max_seconds=0.02))
+    fuzzed, twin = (make_controller(world.model, 2, world.options.controller) for _ in "ab")
+    qpos = np.broadcast_to(world.initial_qpos, (2, world.model.nq)).copy()
+    qvel = np.zeros((2, world.model.nv))
+    schedules = [world.schedule((0.3, 0.0, 0.0), seed=s) for s in (1, 2)]
+    options = [world.episode_options(s) for s in (3, 4)]
+    for controller in (fuzzed, twin):
+        controller.reset([0, 1], qpos, qvel, schedules, options)
+    with pytest.raises(ValueError, match="weights"):
+        fuzzed.step_policy(qpos, qvel, np.full((2, 14, 14), 1.7e308))
+    after, expected = fuzzed.observe(qpos, qvel), twin.observe(qpos, qvel)
+    assert all(np.array_equal(after[k], expected[k]) for k in expected)

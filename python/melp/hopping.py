@@ -93,6 +93,17 @@ def _vector(
     return tuple(float(v) for v in array)
 
 
+def _finite_number(value: Any) -> bool:
+    """Whether ``value`` is a finite int or float (not a bool; an int too large
+    for a float is not finite)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 @dataclasses.dataclass(frozen=True)
 class HopOptions:
     """Options of the hopping world (see :class:`melp.envs.DigitHopEnv` for each)."""
@@ -135,8 +146,7 @@ class HopOptions:
         set_(self, "push_force", _vector("push_force", self.push_force, 3, finite=True))
         for name in ("slope_deg", "step_height", "max_seconds"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value):  # fmt: skip
+            if not _finite_number(value):
                 raise ValueError(f"{name} must be a finite number, got {value!r}")
         if not -45.0 < self.slope_deg < 45.0:
             raise ValueError(f"slope_deg must be in (-45, 45), got {self.slope_deg}")
@@ -172,8 +182,7 @@ def _check_transfer(o: HopOptions) -> None:
         value = getattr(o, name)
         if value is None and name in ("timestep", "floor_friction"):
             continue
-        if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                or not math.isfinite(value):  # fmt: skip
+        if not _finite_number(value):
             raise ValueError(f"{name} must be a finite number, got {value!r}")
         if name == "actuation_delay" and value < 0.0:
             raise ValueError(f"actuation_delay must be >= 0 s, got {value}")

@@ -75,6 +75,14 @@ class RolloutResult:
     logs: dict[str, np.ndarray] | None = None
 
 
+def _floats(name: str, value: object) -> np.ndarray:
+    """``value`` as a float64 array; anything else is a ValueError naming ``name``."""
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of numbers, got {value!r:.80}") from None
+
+
 def _seed(name: str, value: object) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
         raise ValueError(f"{name} must be non-negative integers, got {value!r}")
@@ -116,12 +124,12 @@ class BatchRollout:
                 raise ValueError(f"law {world.options.law!r} is a hand-tuned baseline: "
                                  "it takes no weights (pass weights=None)")  # fmt: skip
         else:
-            weights = np.asarray(weights, dtype=np.float64)
+            weights = _floats("weights", weights)
             if weights.shape != (n, 14, 14):
                 raise ValueError(f"weights must have shape ({n}, 14, 14), got {weights.shape}")
             if not np.all(np.isfinite(weights)):
                 raise ValueError("weights must be finite")
-        commands = np.zeros((n, 3)) if commands is None else np.asarray(commands, float)
+        commands = np.zeros((n, 3)) if commands is None else _floats("commands", commands)
         if commands.shape != (n, 3):
             raise ValueError(f"commands must have shape ({n}, 3), got {commands.shape}")
         seeds = list(range(n)) if seeds is None else [_seed("seeds", s) for s in seeds]

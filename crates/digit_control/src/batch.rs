@@ -253,6 +253,19 @@ impl BatchController {
     /// policy whose action is not finite is an error naming `weights`, and
     /// changes nothing. MELP law only.
     pub fn act_policy(&mut self, weights: &[f64], mean: &[f64], std: &[f64]) -> Result<Vec<f64>> {
+        self.check_policy(weights, mean, std)?;
+        self.controls("weights", |i, observation| {
+            let w = &weights[i * N_ACT * N_OBS..(i + 1) * N_ACT * N_OBS];
+            Some(std::array::from_fn(|r| {
+                weighted_sum(&w[r * N_OBS..(r + 1) * N_OBS], observation, mean, std)
+            }))
+        })
+    }
+
+    /// `Ok` when `act_policy` takes these arguments (the law is MELP, the
+    /// sizes fit, `weights` and `mean` are finite, `std` is positive);
+    /// otherwise an error naming the argument. Changes nothing.
+    pub fn check_policy(&self, weights: &[f64], mean: &[f64], std: &[f64]) -> Result<()> {
         self.require_law(true)?;
         length("weights", weights.len(), self.sims.len() * N_ACT * N_OBS)?;
         finite("weights", weights)?;
@@ -262,12 +275,7 @@ impl BatchController {
         for &s in std {
             positive("std", s)?;
         }
-        self.controls("weights", |i, observation| {
-            let w = &weights[i * N_ACT * N_OBS..(i + 1) * N_ACT * N_OBS];
-            Some(std::array::from_fn(|r| {
-                weighted_sum(&w[r * N_OBS..(r + 1) * N_OBS], observation, mean, std)
-            }))
-        })
+        Ok(())
     }
 
     /// Motor controls (`nsim × nu`) of a baseline law (`config.law` Raibert

@@ -303,7 +303,10 @@ impl BatchController {
         let (_, _, qpos) = matrix("qpos", qpos, None)?;
         let (_, _, qvel) = matrix("qvel", qvel, None)?;
         let (weights, mean, std) = self.policy_inputs(weights, mean, std)?;
-        self.0.require_law(true).map_err(value_error)?;
+        // Checked before observing: a failed call changes nothing.
+        self.0
+            .check_policy(&weights, &mean, &std)
+            .map_err(value_error)?;
         let nsim = self.0.nsim();
         let diverged = diverged_mask(diverged, nsim)?;
         let controller = &mut self.0;

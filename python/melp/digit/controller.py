@@ -128,7 +128,10 @@ def controller_config(overrides: Mapping[str, Any] | None = None) -> dict[str, A
     naming the option. Groups of constants (``raibert``, ``slip_tracking`` and
     their ``balance``) are merged name by name, so ``{"raibert": {"jump_height":
     0.05}}`` keeps the rest of the Raibert baseline's tuned gains."""
-    return _core.controller_config(dict(overrides or {}))
+    if overrides is None:
+        overrides = {}
+    # The core names the argument for anything not a mapping.
+    return _core.controller_config(dict(overrides) if isinstance(overrides, Mapping) else overrides)
 
 
 def make_controller(

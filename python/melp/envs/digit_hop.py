@@ -173,15 +173,31 @@ class DigitHopEnv(gym.Env):
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise ValueError(f"seed must be None or a non-negative integer, got {seed!r}")
+            seed = int(seed)
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"options must be None or a dict, got {options!r}")
         options = dict(options or {})
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
             raise ValueError(f"unknown reset options {unknown}; known: {list(RESET_OPTIONS)}")
-        command = options.get("command", (0.0, 0.0, 0.0))
-        episode_seed = self.world.episode_seed(self.np_random)
-        schedule = self.world.schedule(command, options.get("schedule", "constant"), episode_seed)
-        self._report = self._loop.reset([schedule], [episode_seed])
+        # A failed reset changes nothing: the random generator is restored.
+        rng, rng_seed = self._np_random, self._np_random_seed
+        rng_state = None if rng is None else rng.bit_generator.state
+        try:
+            super().reset(seed=seed)
+            command = options.get("command", (0.0, 0.0, 0.0))
+            episode_seed = self.world.episode_seed(self.np_random)
+            schedule = self.world.schedule(command, options.get("schedule", "constant"),
+                                           episode_seed)  # fmt: skip
+            self._report = self._loop.reset([schedule], [episode_seed])
+        except (ValueError, TypeError):
+            self._np_random, self._np_random_seed = rng, rng_seed
+            if rng is not None:
+                rng.bit_generator.state = rng_state
+            raise
         self._ctrl = self._loop.first_controls() if self._loop.acts_alone else None
         self._steps = 0
         if self.render_mode == "human":
@@ -189,7 +205,10 @@ class DigitHopEnv(gym.Env):
         return self._report["observation"][0].copy(), self._info()
 
     def step(self, action):
-        action = np.asarray(action, dtype=np.float64)
+        try:
+            action = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be 14 numbers, got {action!r:.80}") from None
         if action.shape != (14,):
             raise ValueError(f"action must have shape (14,), got {action.shape}")
         if self._report is None:
