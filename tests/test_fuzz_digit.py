@@ -46,13 +46,7 @@ def test_the_controller_target_calls_every_public_method():
     assert methods <= drawn, f"no fuzz case calls {sorted(methods - drawn)}"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="step_policy observes, then finds the policy's action non-finite: the failed "
-    "call has advanced the episodes (making it atomic needs a snapshot of the "
-    "simulations in the hot loop, or computing the actions before committing)",
-)
-def test_a_step_policy_failing_on_a_non_finite_action_changes_nothing():
+def test_a_step_policy_refuses_a_policy_too_large_for_finite_actions_and_changes_nothing():
     world = HopWorld(HopOptions(max_seconds=0.02))
     fuzzed, twin = (make_controller(world.model, 2, world.options.controller) for _ in "ab")
     qpos = np.broadcast_to(world.initial_qpos, (2, world.model.nq)).copy()

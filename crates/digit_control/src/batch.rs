@@ -29,6 +29,15 @@ use rayon::prelude::*;
 use slip_core::error::{finite, length, positive, MelpError, Result};
 use slip_core::policy::weighted_sum;
 
+/// Largest `|weight|` and `|mean|` of a policy, and (below) its smallest
+/// `std`. Observations are bounded (a state past the divergence test ends
+/// the episode), so with these every action is finite: a step that observes
+/// and then acts cannot fail between the two and leave the episodes
+/// advanced ([`BatchController::check_policy`] runs first).
+pub const MAX_POLICY_MAGNITUDE: f64 = 1e100;
+/// Smallest normalization `std` of a policy (see [`MAX_POLICY_MAGNITUDE`]).
+pub const MIN_POLICY_STD: f64 = 1e-100;
+
 /// Most simulations in one [`BatchController`] (each holds its state and a
 /// hop reference: see [`crate::config::MIN_REFERENCE_DT`] for its size).
 pub const MAX_NSIM: usize = 4096;
@@ -263,17 +272,33 @@ impl BatchController {
     }
 
     /// `Ok` when `act_policy` takes these arguments (the law is MELP, the
-    /// sizes fit, `weights` and `mean` are finite, `std` is positive);
+    /// sizes fit, `|weights|` and `|mean|` are at most
+    /// [`MAX_POLICY_MAGNITUDE`], `std` at least [`MIN_POLICY_STD`]);
     /// otherwise an error naming the argument. Changes nothing.
     pub fn check_policy(&self, weights: &[f64], mean: &[f64], std: &[f64]) -> Result<()> {
         self.require_law(true)?;
         length("weights", weights.len(), self.sims.len() * N_ACT * N_OBS)?;
-        finite("weights", weights)?;
         length("mean", mean.len(), N_OBS)?;
         length("std", std.len(), N_OBS)?;
-        finite("mean", mean)?;
+        for (name, values) in [("weights", weights), ("mean", mean)] {
+            finite(name, values)?;
+            if let Some(v) = values.iter().find(|v| v.abs() > MAX_POLICY_MAGNITUDE) {
+                return Err(MelpError::Invalid {
+                    name,
+                    message: format!(
+                        "must be at most {MAX_POLICY_MAGNITUDE:e} in magnitude, got {v:e}"
+                    ),
+                });
+            }
+        }
         for &s in std {
             positive("std", s)?;
+            if s < MIN_POLICY_STD {
+                return Err(MelpError::Invalid {
+                    name: "std",
+                    message: format!("must be at least {MIN_POLICY_STD:e}, got {s:e}"),
+                });
+            }
         }
         Ok(())
     }
