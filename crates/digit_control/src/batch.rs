@@ -409,23 +409,39 @@ mod tests {
     }
 
     #[test]
-    fn a_policy_with_a_non_finite_action_is_refused_and_changes_nothing() {
+    fn a_policy_that_could_give_a_non_finite_action_is_refused_and_changes_nothing() {
         let (mut c, q, v) = running_pair();
         c.observe(&q, &v, &[false, false]).unwrap();
         let good = vec![0.0; 2 * N_ACT * N_OBS];
-        let mut bad = good.clone();
-        bad[N_ACT * N_OBS + 13] = 1e308; // bias column of sim 1, row 0
-        bad[N_ACT * N_OBS + 12 * N_OBS + 13] = 1e308;
-        bad[N_ACT * N_OBS] = f64::MAX; // roll column: 0 * MAX, fine
-        let (mean, std) = (vec![0.0; N_OBS], vec![1e-300; N_OBS]);
+        let mut huge = good.clone();
+        huge[N_ACT * N_OBS + 13] = 1e308; // bias column of sim 1, row 0
+        let (mean, std) = (vec![0.0; N_OBS], vec![1.0; N_OBS]);
         let before = c.sims[1].action;
-        let error = c.act_policy(&bad, &mean, &std).unwrap_err().to_string();
+        let error = c.act_policy(&huge, &mean, &std).unwrap_err().to_string();
         assert!(
-            error.contains("weights") && error.contains("simulation 1"),
+            error.contains("weights") && error.contains("at most"),
+            "{error}"
+        );
+        let tiny_std = vec![1e-300; N_OBS];
+        let error = c
+            .act_policy(&good, &mean, &tiny_std)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains("std") && error.contains("at least"),
             "{error}"
         );
         assert_eq!(c.sims[1].action, before);
-        assert_eq!(c.act_policy(&good, &mean, &std).unwrap().len(), 2 * NU);
+        // At the bounds every action is finite.
+        let largest = vec![MAX_POLICY_MAGNITUDE; 2 * N_ACT * N_OBS];
+        let smallest_std = vec![MIN_POLICY_STD; N_OBS];
+        let mean = vec![MAX_POLICY_MAGNITUDE; N_OBS];
+        let ctrl = c.act_policy(&largest, &mean, &smallest_std).unwrap();
+        assert!(ctrl.iter().all(|u| u.is_finite()));
+        assert_eq!(
+            c.act_policy(&good, &vec![0.0; N_OBS], &std).unwrap().len(),
+            2 * NU
+        );
     }
 
     #[test]
