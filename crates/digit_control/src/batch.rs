@@ -439,7 +439,7 @@ mod tests {
         let ctrl = c.act_policy(&largest, &mean, &smallest_std).unwrap();
         assert!(ctrl.iter().all(|u| u.is_finite()));
         assert_eq!(
-            c.act_policy(&good, &vec![0.0; N_OBS], &std).unwrap().len(),
+            c.act_policy(&good, &[0.0; N_OBS], &std).unwrap().len(),
             2 * NU
         );
     }
