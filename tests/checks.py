@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+
 import numpy as np
 
 
@@ -15,3 +17,17 @@ def assert_same_bits(a, b, message: str = "") -> None:
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     assert a.shape == b.shape, message
     assert np.array_equal(bits(a), bits(b)), message
+
+
+def user_error(main: Callable[[list[str]], int], argv: Sequence[str], capsys) -> str:
+    """Runs a CLI's ``main(argv)`` and asserts it answered as a CLI answers bad
+    input: exit code 2 (returned, or argparse's ``SystemExit``), one line on
+    stderr, no traceback. Returns that line."""
+    try:
+        code = main(list(argv))
+    except SystemExit as exit_:  # argparse's own errors
+        code = exit_.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    return err

@@ -327,6 +327,18 @@ def run_target(module: str, name: str, examples: int = 100, timeout_s: float = 1
         return Report(name, data["outcomes"], data["examples"], wall)
 
 
+def assert_target_clean(module: str, name: str, examples: int, timeout_s: float = 120.0) -> None:
+    """Runs the target (:func:`run_target`) and asserts it ran cases and had no
+    bad outcome; with ``MELP_FUZZ_REPORT=file.jsonl`` its tally is appended there."""
+    report = run_target(module, name, examples=examples, timeout_s=timeout_s)
+    if path := os.environ.get("MELP_FUZZ_REPORT"):
+        with open(path, "a") as out:
+            record = {"target": name, "outcomes": report.outcomes, "wall_s": report.wall_s}
+            out.write(json.dumps(record) + "\n")
+    assert report.cases > 0, report.describe()
+    assert report.bad == {}, report.describe()
+
+
 if __name__ == "__main__":
     # Run as the module `fuzz_runner`, not `__main__`, so that targets raising
     # fuzz_runner.BadResult are classified by the same class.

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from checks import user_error
 from melp.eval import METRIC_KEYS, EvalConfig, evaluate, markdown_table, resolve_controller
 from melp.eval.__main__ import main
 from melp.eval.metrics import majority, median, touchdown_indices
@@ -26,13 +27,7 @@ TINY = EvalConfig(seconds=3.0, window=1.5, seeds=1, velocities=(0.0, 0.1), later
 
 def _bad(argv: list[str], capsys, tmp_path: Path, needle: str) -> None:
     out = tmp_path / "out"
-    try:
-        code = main([*argv, "--out", str(out)])
-    except SystemExit as exit_:  # argparse's own errors
-        code = exit_.code
-    err = capsys.readouterr().err
-    assert code == 2, err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    err = user_error(main, [*argv, "--out", str(out)], capsys)
     assert needle in err, err
     assert not out.exists()
 

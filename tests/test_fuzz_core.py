@@ -9,14 +9,13 @@ answer; no abort, panic, hang, slow call or silent non-finite result.
 
 from __future__ import annotations
 
-import json
 import os
 
 import pytest
 
 import fuzz_core
 import melp._core
-from fuzz_runner import run_target
+from fuzz_runner import assert_target_clean
 from melp import ars, policy, slip
 
 EXAMPLES = int(os.environ.get("MELP_FUZZ_EXAMPLES", "200"))
@@ -24,13 +23,7 @@ EXAMPLES = int(os.environ.get("MELP_FUZZ_EXAMPLES", "200"))
 
 @pytest.mark.parametrize("name", [t.name for t in fuzz_core.TARGETS])
 def test_entry_point_gives_a_clear_error_or_a_finite_answer(name):
-    report = run_target("fuzz_core", name, examples=EXAMPLES)
-    if path := os.environ.get("MELP_FUZZ_REPORT"):
-        with open(path, "a") as out:
-            record = {"target": name, "outcomes": report.outcomes, "wall_s": report.wall_s}
-            out.write(json.dumps(record) + "\n")
-    assert report.cases > 0, report.describe()
-    assert report.bad == {}, report.describe()
+    assert_target_clean("fuzz_core", name, EXAMPLES)
 
 
 def test_the_targets_cover_every_public_entry_point():

@@ -12,14 +12,13 @@ appends each target's tally there.
 
 from __future__ import annotations
 
-import json
 import os
 
 import numpy as np
 import pytest
 
 import fuzz_digit
-from fuzz_runner import run_target
+from fuzz_runner import assert_target_clean
 from melp._core import BatchController
 from melp.digit.controller import make_controller
 from melp.hopping import HopOptions, HopWorld
@@ -29,13 +28,7 @@ EXAMPLES = int(os.environ.get("MELP_FUZZ_EXAMPLES", "40"))
 
 @pytest.mark.parametrize("name", [t.name for t in fuzz_digit.TARGETS])
 def test_entry_point_gives_a_clear_error_or_a_finite_answer(name):
-    report = run_target("fuzz_digit", name, examples=EXAMPLES, timeout_s=300.0)
-    if path := os.environ.get("MELP_FUZZ_REPORT"):
-        with open(path, "a") as out:
-            record = {"target": name, "outcomes": report.outcomes, "wall_s": report.wall_s}
-            out.write(json.dumps(record) + "\n")
-    assert report.cases > 0, report.describe()
-    assert report.bad == {}, report.describe()
+    assert_target_clean("fuzz_digit", name, EXAMPLES, timeout_s=300.0)
 
 
 def test_the_controller_target_calls_every_public_method():

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from checks import user_error
 from melp.play import main
 from melp.policy import SparseLinearPolicy
 
@@ -77,12 +78,6 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(argv, needle, policy_fi
     argv = [str(policy_files[a]) if a in policy_files and i and argv[i - 1].startswith("--")
             else a for i, a in enumerate(argv)]  # fmt: skip
     outputs = _outputs(tmp_path)
-    try:
-        code = main([*argv, *_flags(outputs)])
-    except SystemExit as exit_:  # argparse's own errors
-        code = exit_.code
-    err = capsys.readouterr().err
-    assert code == 2, err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    err = user_error(main, [*argv, *_flags(outputs)], capsys)
     assert needle in err, err
     assert not any(p.exists() for p in outputs.values())

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from checks import user_error
 from melp._core import ACTION_NAMES, ACTION_PARITY, OBSERVATION_NAMES, OBSERVATION_PARITY
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 from melp.train import Trainer, initial_checkpoint, load_config, policy_of
@@ -278,10 +279,7 @@ def test_resume_can_extend_a_finished_run(tmp_path, reference_run):
 
 
 def _one_line_exit_2(capsys, argv) -> str:
-    assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
-    return err
+    return user_error(main, argv, capsys)
 
 
 def test_bad_config_files_and_flags_are_one_line_and_exit_2(tmp_path, capsys):
@@ -295,9 +293,7 @@ def test_bad_config_files_and_flags_are_one_line_and_exit_2(tmp_path, capsys):
     assert "does not exist" in _one_line_exit_2(capsys, ["--config", str(tmp_path / "no")])
     assert "top must be" in _one_line_exit_2(capsys, ["--out", str(tmp_path / "o"), "--top", "9"])
     assert not (tmp_path / "o").exists()
-    with pytest.raises(SystemExit) as exit_:
-        main(["--seed", "x"])
-    assert exit_.value.code == 2 and len(capsys.readouterr().err.strip().splitlines()) == 1
+    _one_line_exit_2(capsys, ["--seed", "x"])  # argparse's SystemExit(2)
 
 
 def test_out_never_writes_into_an_existing_run(tmp_path, capsys, reference_run):
