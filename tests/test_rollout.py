@@ -176,6 +176,14 @@ def test_the_rows_kept_are_bounded_before_anything_runs() -> None:
         ({"std": np.zeros(14)}, "std"),
         ({"mean": np.zeros(13)}, "mean"),
         ({"schedule": "zigzag"}, "schedule must be one of"),
+        ({"schedule": ["constant"] * 3}, "schedule must be a name or 2 names, got 3"),
+        ({"schedule": ["constant", "zigzag"]}, "schedule must be one of"),
+        ({"torque_limit_scales": [1.0]}, r"torque_limit_scales must have shape \(2,\)"),
+        ({"torque_limit_scales": [1.0, 0.0]}, "torque_limit_scale"),
+        ({"torque_limit_scales": [1.0, np.nan]}, "torque_limit_scale"),
+        ({"torque_limit_scales": ["a", 1.0]}, "torque_limit_scales must be an array of numbers"),
+        ({"pushes": np.zeros((2, 2))}, r"pushes must be finite with shape \(2, 3\)"),
+        ({"pushes": [[np.inf, 0, 0]] * 2}, r"pushes must be finite with shape \(2, 3\)"),
     ],
 )
 def test_bad_run_arguments_are_value_errors_naming_them(pair, change, match) -> None:

@@ -147,17 +147,27 @@ def test_each_episode_gets_its_own_torque_limit_and_push():
                          torque_limit_min=0.5)  # fmt: skip
     episodes = iteration_episodes(config, 0)
     rollout = EpisodeRollout(config)
-    world = rollout.world
-    seen = []
+    world, simulations = rollout.world, rollout.rollout.simulations
+    seen, pushed = [], []
     world_options = world.episode_options
-    world.episode_options = lambda seed: seen.append(world_options(seed)) or seen[-1]
+    world.episode_options = lambda *a: seen.append(world_options(*a)) or seen[-1]
     weights = np.stack([policy_of(initial_checkpoint(config)).weights] * 4)
-    rollout.run(weights, None, None, episodes, max_steps=2)
+
+    def on_step(report, stepped):  # the force on each base during the step just taken
+        pushed.append(simulations.xfrc_applied[:, world.base_body, 0].copy())
+
+    rollout.rollout.run(weights, commands=[e.command for e in episodes],
+                        schedule=[e.schedule for e in episodes], seeds=[e.seed for e in episodes],
+                        torque_limit_scales=[e.torque_limit_scale for e in episodes],
+                        pushes=[e.push for e in episodes], max_steps=2, on_step=on_step)  # fmt: skip
     scales = [o["torque_limit_scale"] for o in seen]
     assert scales == [e.torque_limit_scale for e in episodes] and len(set(scales)) == 2
-    forces = rollout._push[:, 0]
-    np.testing.assert_array_equal(forces, [e.push[0] for e in episodes])
+    forces = np.array([e.push[0] for e in episodes])
+    np.testing.assert_array_equal(pushed[0], forces)  # the first steps are in stance
     assert np.all(np.abs(forces) <= 40.0) and len(set(forces)) == 2
+    seen.clear()
+    rollout.run(weights, None, None, episodes, max_steps=2)  # the same through EpisodeRollout
+    assert [o["torque_limit_scale"] for o in seen] == scales
 
 
 # --- the loop --------------------------------------------------------------------

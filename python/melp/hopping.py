@@ -273,10 +273,14 @@ class HopWorld:
         ``gymnasium.utils.seeding.np_random(s)[0]``, as ``env.reset(seed=s)`` does)."""
         return int(rng.integers(2**63))
 
-    def episode_options(self, seed: int) -> dict:
+    def episode_options(self, seed: int, torque_limit_scale: float | None = None) -> dict:
         """The per-episode perturbations (the controller's ``EpisodeOptions`` as a
-        dict) with their seed."""
-        return self.options._episode_options(seed)
+        dict) with their seed, and ``torque_limit_scale`` in place of the option's
+        if given."""
+        options = self.options._episode_options(seed)
+        if torque_limit_scale is not None:
+            options["torque_limit_scale"] = torque_limit_scale
+        return options
 
     def reset_controller(
         self,
@@ -286,17 +290,22 @@ class HopWorld:
         qvel: np.ndarray,
         schedules: Sequence[dict],
         seeds: Sequence[int],
+        torque_limit_scales: Sequence[float] | None = None,
     ) -> dict:
-        """Starts episodes of ``sims`` in ``controller``; returns their reports."""
-        options = [self.episode_options(s) for s in seeds]
+        """Starts episodes of ``sims`` in ``controller``, each with its torque limit
+        scale if given (else the option's); returns their reports."""
+        scales = [None] * len(seeds) if torque_limit_scales is None else torque_limit_scales
+        options = [self.episode_options(s, t) for s, t in zip(seeds, scales, strict=True)]
         return controller.reset(list(sims), qpos, qvel, list(schedules), options)
 
-    def push(self, xfrc_applied: np.ndarray, in_stance: np.ndarray) -> None:
-        """Writes the push force on the base of the simulations in stance
+    def push(
+        self, xfrc_applied: np.ndarray, in_stance: np.ndarray, forces: np.ndarray | None = None
+    ) -> None:
+        """Writes the push force (N, world frame) on the base of the simulations in
+        stance: ``forces`` (n, 3) per simulation, or the option's ``push_force``
         (``xfrc_applied``: (n, nbody, 6); ``in_stance``: (n,) bool)."""
-        xfrc_applied[:, self.base_body, :3] = np.where(
-            in_stance[:, None], np.asarray(self.options.push_force), 0.0
-        )
+        forces = np.asarray(self.options.push_force) if forces is None else forces
+        xfrc_applied[:, self.base_body, :3] = np.where(in_stance[:, None], forces, 0.0)
 
 
 def instabilities(data: mujoco.MjData) -> int:
@@ -388,26 +397,33 @@ class HopLoop:
         self.world, self.simulations, self.controller = world, simulations, controller
         self.report: dict[str, np.ndarray] | None = None
         self._pending: deque[np.ndarray] | None = None  # controls held back (actuation delay)
+        self._pushes: np.ndarray | None = None  # (n, 3) per-episode pushes, N
 
     def reset(
         self,
         schedules: Sequence[dict],
         seeds: Sequence[int],
         initial_qvel: np.ndarray | None = None,
+        torque_limit_scales: Sequence[float] | None = None,
+        pushes: np.ndarray | None = None,
     ) -> dict[str, np.ndarray]:
         """Starts an episode in every simulation, from the standing state (with
         ``initial_qvel`` (n, nv) in place of its zero velocity, if given), with its
-        command schedule and episode seed; returns the first reports. The controller
-        checks the schedules first: a failed reset changes nothing."""
+        command schedule and episode seed, and, if given, its own torque limit scale
+        and push force (``pushes`` (n, 3), N) in place of the options'; returns the
+        first reports. The controller checks the schedules and options first: a
+        failed reset changes nothing."""
         n = self.controller.nsim
         world = self.world
         qpos = np.broadcast_to(world.initial_qpos, (n, world.model.nq))
         qvel = np.broadcast_to(world.initial_qvel if initial_qvel is None else initial_qvel,
                                (n, world.model.nv))  # fmt: skip
-        report = world.reset_controller(self.controller, range(n), qpos, qvel, schedules, seeds)
+        report = world.reset_controller(self.controller, range(n), qpos, qvel, schedules, seeds,
+                                        torque_limit_scales)  # fmt: skip
         self.simulations.reset(qpos, qvel)
         self.simulations.xfrc_applied[:] = 0.0
         self.report = report
+        self._pushes = None if pushes is None else np.array(pushes, dtype=np.float64)
         self._pending = None
         return report
 
@@ -451,7 +467,7 @@ class HopLoop:
             self._pending.append(ctrl.copy())
             self._pending.popleft()
         sims.ctrl[ids] = self._pending[0][ids]
-        world.push(sims.xfrc_applied, running & ~self.report["flight"])
+        world.push(sims.xfrc_applied, running & ~self.report["flight"], self._pushes)
         diverged = sims.step(ids, world.substeps)
         if self.acts_alone:
             report, ctrl_next = self.controller.step_law(sims.qpos, sims.qvel, diverged)

@@ -35,7 +35,12 @@ Rules that matter:
 * ``on_step(report, stepped)``, if given, is called after every control step
   with the controller's report and the (B,) mask of the simulations stepped;
   it may read ``rollout.batch`` bindings (how ``melp.eval`` measures).
-* ``initial_qvel`` (B, nv) replaces the standing state's zero velocity.
+* ``schedule`` is one name of ``melp.hopping.SCHEDULES`` for every simulation,
+  or one per simulation.
+* ``initial_qvel`` (B, nv) replaces the standing state's zero velocity;
+  ``torque_limit_scales`` (B,) and ``pushes`` (B, 3) (N, world frame, on the
+  base in every stance) replace the options' ``torque_limit_scale`` and
+  ``push_force``, per simulation.
 * The option ``actuation_delay`` holds each control output back that long.
 * Sizes are bounded before anything is allocated: ``nsim`` <=
   ``melp._core.MAX_NSIM``, ``max_steps`` <= the episode's length, and
@@ -110,12 +115,14 @@ class BatchRollout:
         mean: np.ndarray | None = None,
         std: np.ndarray | None = None,
         commands: np.ndarray | Sequence[Sequence[float]] | None = None,
-        schedule: str = "constant",
+        schedule: str | Sequence[str] = "constant",
         seeds: Sequence[int] | None = None,
         log: bool = False,
         max_steps: int | None = None,
         on_step: Callable[[dict, np.ndarray], None] | None = None,
         initial_qvel: np.ndarray | None = None,
+        torque_limit_scales: Sequence[float] | None = None,
+        pushes: np.ndarray | Sequence[Sequence[float]] | None = None,
     ) -> RolloutResult:
         """Runs one episode per simulation to its end (or ``max_steps`` control steps)."""
         n, world = self.nsim, self.world
@@ -156,17 +163,29 @@ class BatchRollout:
             shape = (n, world.model.nv)
             if initial_qvel.shape != shape or not np.all(np.isfinite(initial_qvel)):
                 raise ValueError(f"initial_qvel must be finite with shape {shape}")
+        names = [schedule] * n if isinstance(schedule, str) else list(schedule)
+        if len(names) != n:
+            raise ValueError(f"schedule must be a name or {n} names, got {len(names)}")
+        if torque_limit_scales is not None:
+            torque_limit_scales = _floats("torque_limit_scales", torque_limit_scales)
+            if torque_limit_scales.shape != (n,):
+                raise ValueError(f"torque_limit_scales must have shape ({n},), "
+                                 f"got {torque_limit_scales.shape}")  # fmt: skip
+            torque_limit_scales = torque_limit_scales.tolist()
+        if pushes is not None:
+            pushes = _floats("pushes", pushes)
+            if pushes.shape != (n, 3) or not np.all(np.isfinite(pushes)):
+                raise ValueError(f"pushes must be finite with shape ({n}, 3), got {pushes.shape}")
         seeds = [world.episode_seed(seeding.np_random(s)[0]) for s in seeds]
-        schedules = [world.schedule(c, schedule, s) for c, s in zip(commands, seeds, strict=True)]
+        schedules = [world.schedule(c, name, s)
+                     for c, name, s in zip(commands, names, seeds, strict=True)]  # fmt: skip
+        episode = (seeds, initial_qvel, torque_limit_scales, pushes)
         with self._lock:
-            return self._run(weights, mean, std, schedules, seeds, log, steps, on_step,
-                             initial_qvel)  # fmt: skip
+            return self._run(weights, mean, std, schedules, episode, log, steps, on_step)
 
-    def _run(
-        self, weights, mean, std, schedules, seeds, log, steps, on_step, initial_qvel
-    ) -> RolloutResult:
+    def _run(self, weights, mean, std, schedules, episode, log, steps, on_step) -> RolloutResult:
         n, loop = self.nsim, self.loop
-        report = loop.reset(schedules, seeds, initial_qvel)
+        report = loop.reset(schedules, *episode)
         # The first action, from the first observation, without a reward.
         policy = None if loop.acts_alone else (weights, mean, std)
         ctrl = loop.first_controls(policy)

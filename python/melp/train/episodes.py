@@ -20,10 +20,9 @@ Rules that matter:
   every episode draws every value whether its option is on or not: the
   episodes are a pure function of (seed, iteration, config), which is what
   makes a resumed run identical.
-* :class:`melp.rollout.BatchRollout` applies one schedule, one torque limit
-  and one push to every simulation; :class:`EpisodeRollout` gives each
-  episode its own by hooking the three per-episode methods of its
-  :class:`melp.hopping.HopWorld` (``schedule``, ``episode_options``, ``push``).
+* :class:`EpisodeRollout` runs each episode with its own schedule, torque
+  limit and push (the per-simulation arguments of
+  :meth:`melp.rollout.BatchRollout.run`).
 """
 
 from __future__ import annotations
@@ -31,7 +30,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from gymnasium.utils import seeding
 
 from melp.hopping import HopWorld
 from melp.rollout import BatchRollout, RolloutResult
@@ -115,21 +113,6 @@ class EpisodeRollout:
         )
         self.world: HopWorld = self.rollout.world
         self.nsim = self.rollout.nsim
-        self._by_seed: dict[int, Episode] = {}
-        self._push = np.zeros((self.nsim, 3))
-        world, base_options = self.world, self.world.episode_options
-
-        def schedule(command, _schedule_name, seed):
-            return HopWorld.schedule(command, self._by_seed[seed].schedule, seed)
-
-        def episode_options(seed):
-            return {**base_options(seed),
-                    "torque_limit_scale": self._by_seed[seed].torque_limit_scale}  # fmt: skip
-
-        def push(xfrc_applied, in_stance):
-            xfrc_applied[:, world.base_body, :3] = np.where(in_stance[:, None], self._push, 0.0)
-
-        world.schedule, world.episode_options, world.push = schedule, episode_options, push
 
     def run(
         self,
@@ -142,12 +125,12 @@ class EpisodeRollout:
         """Runs ``episodes[b]`` with ``weights[b]`` (raw-observation weights, (B, 14, 14))."""
         if len(episodes) != self.nsim:
             raise ValueError(f"episodes must have {self.nsim} entries, got {len(episodes)}")
-        seeds = [e.seed for e in episodes]
-        self._by_seed = {}
-        for s, e in zip(seeds, episodes, strict=True):
-            key = self.world.episode_seed(seeding.np_random(s)[0])
-            if self._by_seed.setdefault(key, e) != e:
-                raise ValueError("two different episodes share a seed")
-        self._push[:] = [e.push for e in episodes]
-        return self.rollout.run(weights, mean, std, commands=[e.command for e in episodes],
-                                seeds=seeds, max_steps=max_steps)  # fmt: skip
+        return self.rollout.run(
+            weights, mean, std,
+            commands=[e.command for e in episodes],
+            schedule=[e.schedule for e in episodes],
+            seeds=[e.seed for e in episodes],
+            torque_limit_scales=[e.torque_limit_scale for e in episodes],
+            pushes=[e.push for e in episodes],
+            max_steps=max_steps,
+        )  # fmt: skip
