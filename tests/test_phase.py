@@ -217,7 +217,7 @@ def test_a_controller_in_step_with_the_contacts_agrees_fully() -> None:
     result = phase_agreement(~touching, touching, DT)
     assert result.agreement == 1.0 and result.false_touchdowns == 0
     assert result.touchdowns == 2 and np.array_equal(result.delays_s, [0.0, 0.0])
-    assert result.stance_airborne == 0.0
+    assert result.stance_airborne == 0.0 and result.flight_touching == 0.0
 
 
 def test_late_and_mid_air_touchdowns_are_measured_as_such() -> None:
@@ -234,6 +234,7 @@ def test_late_and_mid_air_touchdowns_are_measured_as_such() -> None:
     assert result.agreement == pytest.approx(np.mean(flight == ~touching))
     assert result.agreement == pytest.approx(1 - (3 + 20 + 10) / 170)
     assert result.stance_airborne == pytest.approx(20 / np.sum(~flight))
+    assert result.flight_touching == pytest.approx((3 + 10) / np.sum(flight))
 
 
 def test_a_flicker_of_the_contact_does_not_restart_the_delay_clock() -> None:
@@ -260,7 +261,14 @@ def test_bad_logs_are_value_errors(flight, touching, dt, match) -> None:
 
 
 @pytest.mark.parametrize(
-    "argv", [["--commands", "0,fast"], ["--commands", "nan"], ["--seconds", "-1"]]
+    "argv",
+    [
+        ["--commands", "0,fast"],
+        ["--commands", "nan"],
+        ["--seconds", "-1"],
+        ["--controller", "lava"],
+        ["--controller", "missing.json"],
+    ],
 )
 def test_the_command_line_answers_bad_input_with_one_line_and_exit_code_2(argv, capsys) -> None:
     from melp.digit.contacts import main
@@ -268,3 +276,13 @@ def test_the_command_line_answers_bad_input_with_one_line_and_exit_code_2(argv, 
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: "), err
+
+
+def test_the_command_line_measures_a_baseline(capsys) -> None:
+    from melp.digit.contacts import main
+
+    assert main(["--controller", "raibert", "--commands", "0,0.2", "--seconds", "1"]) == 0
+    rows = capsys.readouterr().out.strip().splitlines()
+    assert len(rows) == 4 and "flight touching" in rows[0]
+    assert [row.split("|")[1].strip() for row in rows[2:]] == ["0.00", "0.20"]
+    assert all(row.split("|")[8].strip() == "1.00" for row in rows[2:]), rows  # survived 1 s

@@ -27,9 +27,11 @@ Rules that matter:
 * It is the same measurement for every controller (MELP, Raibert,
   SLIP-tracking): it only reads logs.
 
-``python -m melp.digit.contacts [--commands 0,0.1,0.2,0.3] [--seconds 15]
-[--paper]`` prints these figures for the shipped warm start (``--paper``: with
-the paper's phase detection, :data:`melp.digit.controller.PAPER_PHASE_DETECTION`).
+``python -m melp.digit.contacts [--controller initial] [--commands 0,0.1,0.2,0.3]
+[--seconds 15] [--paper]`` prints these figures for a controller (default the
+shipped warm start; ``raibert``, ``slip``, ``trained`` or a policy file;
+``--paper``: with the paper's phase detection,
+:data:`melp.digit.controller.PAPER_PHASE_DETECTION`).
 """
 
 from __future__ import annotations
@@ -101,6 +103,8 @@ class PhaseAgreement:
     """Delay (s) of each true touchdown after the first contact of its landing."""
     stance_airborne: float
     """Fraction of the controller's stance steps with no foot touching."""
+    flight_touching: float
+    """Fraction of the controller's flight steps with a foot touching."""
 
     @property
     def median_delay_s(self) -> float:
@@ -151,6 +155,7 @@ def phase_agreement(
         false_touchdowns=int(false.size),
         delays_s=np.asarray(delays, dtype=float),
         stance_airborne=float(np.mean(~contact[stance])) if stance.any() else 0.0,
+        flight_touching=float(np.mean(contact[flight])) if flight.any() else 0.0,
     )
 
 
@@ -164,22 +169,25 @@ def _landings(contact: np.ndarray, min_flight: int) -> np.ndarray:
     return ends[long]
 
 
-def warm_start_table(commands: list[float], seconds: float, controller: dict) -> str:
-    """A Markdown table of :func:`phase_agreement` for the shipped warm start
-    at each heading velocity (m/s), one batched rollout of ``seconds``."""
-    from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
+def agreement_table(commands: list[float], seconds: float, controller: str = "initial",
+                    config: dict | None = None) -> str:  # fmt: skip
+    """A Markdown table of :func:`phase_agreement` for ``controller`` (a name or
+    policy file of :func:`melp.eval.controllers.resolve_controller`) at each
+    heading velocity (m/s), one batched rollout of ``seconds``, with the
+    controller options ``config``."""
+    from melp.eval.controllers import resolve_controller
     from melp.rollout import BatchRollout
 
-    policy = SparseLinearPolicy.load(DIGIT_WARM_START)
+    chosen = resolve_controller(controller)
     n = len(commands)
-    rollout = BatchRollout(nsim=n, max_seconds=seconds, controller=controller)
-    result = rollout.run(np.stack([policy.weights] * n), policy.observation_mean,
-                         policy.observation_std, commands=[(v, 0.0, 0.0) for v in commands],
+    rollout = BatchRollout(nsim=n, max_seconds=seconds, controller=config or {},
+                           **chosen.world_options())  # fmt: skip
+    result = rollout.run(**chosen.run_arguments(n), commands=[(v, 0.0, 0.0) for v in commands],
                          log=True)  # fmt: skip
     dt = rollout.world.control_dt
     rows = ["| command (m/s) | agreement | false touchdowns | touchdowns | median delay (ms) "
-            "| stance airborne | survived (s) | mean x velocity (m/s) |",
-            "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+            "| stance airborne | flight touching | survived (s) | mean x velocity (m/s) |",
+            "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for b, command in enumerate(commands):
         length = int(result.lengths[b])
         r = phase_agreement(result.logs["flight"][:length, b],
@@ -187,17 +195,21 @@ def warm_start_table(commands: list[float], seconds: float, controller: dict) ->
         x = result.logs["base_position"][:length, b, 0]
         rows.append(f"| {command:.2f} | {r.agreement:.3f} | {r.false_touchdowns} | {r.touchdowns} "
                     f"| {1e3 * r.median_delay_s:.1f} | {r.stance_airborne:.3f} "
-                    f"| {length * dt:.2f} | {(x[-1] - x[0]) / (length * dt):+.3f} |")  # fmt: skip
+                    f"| {r.flight_touching:.3f} | {length * dt:.2f} "
+                    f"| {(x[-1] - x[0]) / (length * dt):+.3f} |")  # fmt: skip
     return "\n".join(rows)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m melp.digit.contacts", description=(
-        "Phase agreement, false touchdowns and touchdown delay of the warm start."))  # fmt: skip
+        "Phase agreement, false touchdowns and touchdown delay of a controller."))  # fmt: skip
     parser.add_argument("--commands", default="0,0.1,0.2,0.3",
                         help="heading velocities, m/s (default: %(default)s)")  # fmt: skip
     parser.add_argument("--seconds", type=float, default=15.0,
                         help="episode length, s (default: %(default)s)")  # fmt: skip
+    parser.add_argument("--controller", default="initial",
+                        help="initial (the warm start), trained, raibert, slip or a policy "
+                             "PATH.json (default: %(default)s)")  # fmt: skip
     parser.add_argument("--paper", action="store_true",
                         help="the paper's phase detection (PAPER_PHASE_DETECTION)")  # fmt: skip
     args = parser.parse_args(argv)
@@ -214,7 +226,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     from melp.digit.controller import PAPER_PHASE_DETECTION
 
-    print(warm_start_table(commands, args.seconds, PAPER_PHASE_DETECTION if args.paper else {}))
+    config = PAPER_PHASE_DETECTION if args.paper else {}
+    try:
+        print(agreement_table(commands, args.seconds, args.controller, config))
+    except ValueError as error:
+        print(f"error: {str(error).splitlines()[0]}", file=sys.stderr)
+        return 2
     return 0
 
 
