@@ -36,7 +36,16 @@ def test_melp_bench_runs_the_benchmark_as_python_m_does() -> None:
 
 @pytest.mark.parametrize(
     "argv",
-    [[], ["nosuch"], ["missing"], ["bench", "nosuch"], ["bench", "slip", "--repeats", "0"]],
+    [
+        [],
+        ["nosuch"],
+        ["missing"],
+        ["bench", "nosuch"],
+        ["bench", "slip", "--repeats", "0"],
+        ["bench", "slip", "--timestep", "0.001"],
+        ["bench", "train", "--timestep", "0.0007"],
+        ["bench", "train", "--timestep", "fast"],
+    ],
 )
 def test_a_user_error_is_one_line_and_exit_code_2(monkeypatch, capsys, argv) -> None:
     # "missing": a known command whose module is not installed (a command of a later version)

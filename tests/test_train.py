@@ -102,6 +102,9 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"torque_limit_min": 0.0}, "torque_limit_min must be in"),
         ({"terrain": "lava"}, "terrain must be one of"),
         ({"initial_policy": "/no/such/policy.json"}, "initial_policy must be"),
+        ({"timestep": 0.0007}, "timestep must be 0 .* or a divisor of the 1 ms control step"),
+        ({"timestep": -0.001}, "timestep must be 0"),
+        ({"timestep": 0.002}, "timestep must be 0"),
     ],
 )
 def test_bad_config_values_are_value_errors_naming_the_key(values, match):
@@ -168,6 +171,12 @@ def test_each_episode_gets_its_own_torque_limit_and_push():
     seen.clear()
     rollout.run(weights, None, None, episodes, max_steps=2)  # the same through EpisodeRollout
     assert [o["torque_limit_scale"] for o in seen] == scales
+
+
+def test_training_rollouts_run_on_the_configured_timestep():
+    assert EpisodeRollout(tiny_config()).world.model.opt.timestep == 0.0005  # the model's
+    coarse = EpisodeRollout(tiny_config(timestep=0.001)).world
+    assert coarse.model.opt.timestep == 0.001 and coarse.substeps == 1
 
 
 # --- the loop --------------------------------------------------------------------

@@ -1,4 +1,5 @@
-"""Benchmarks: ``python -m melp.bench {slip,rollout,train} [--json] [--repeats N]``."""
+"""Benchmarks: ``python -m melp.bench {slip,rollout,train} [--json] [--repeats N]``
+(train: ``[--backend ray]`` or ``[--timestep S]``)."""
 
 import argparse
 import json
@@ -33,13 +34,21 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--backend", choices=("local", "ray"), default="local",
                         help="train: also time the Ray backend against the local one")  # fmt: skip
+    parser.add_argument("--timestep", type=float, default=0.0, metavar="S",
+                        help="train: also time trainings on a physics timestep of S s "
+                             "(the config key timestep) against the model's")  # fmt: skip
     args = parser.parse_args(argv)
     if args.backend != "local" and args.benchmark != "train":
         parser.error("--backend applies to the train benchmark only")
+    if args.timestep and args.benchmark != "train":
+        parser.error("--timestep applies to the train benchmark only")
+    if args.timestep and args.backend != "local":
+        parser.error("--timestep and --backend ray are separate benchmarks")
     module = BENCHMARKS[args.benchmark]
     options = {} if args.repeats is None else {"repeats": args.repeats}
     if args.benchmark == "train":
         options["backend"] = args.backend
+        options["timestep"] = args.timestep
     try:
         results = module.run(**options)
     except ValueError as error:  # e.g. melp.cluster.ClusterError: Ray is not installed

@@ -13,6 +13,10 @@ splits every iteration's wall time into
 * ``bookkeeping``: progress line and row, TensorBoard, the checkpoint and the
   policies (fsynced writes).
 
+With ``--timestep S`` (:func:`run_timestep`) it times the same trainings on
+the model's physics timestep and on the training config's ``timestep = S``,
+alternating repeat by repeat, and prints the speed-up.
+
 With ``--backend ray`` (:func:`run_ray`) it times, in one run and
 alternating repeat by repeat, the same trainings on the local backend and on
 Ray with ``RAY_WORKERS`` actors of a local Ray instance, at the default
@@ -45,21 +49,26 @@ ITERATIONS, REPEATS = 2, 3
 RAY_WORKERS = 2
 
 
-def _one_training(root: Path, repeat: int, threads: int) -> dict[str, float]:
+def _one_training(root: Path, repeat: int, threads: int, timestep: float = 0.0) -> dict[str, float]:
     config = load_config(overrides={
         "iterations": ITERATIONS, "directions": DIRECTIONS, "top": DIRECTIONS // 2,
         "eval_episodes": EVAL_EPISODES, "episode_seconds": EPISODE_SECONDS,
-        "threads": threads, "seed": repeat,
+        "threads": threads, "seed": repeat, "timestep": timestep,
     })  # fmt: skip
-    trainer = Trainer.start(config, root / f"run{repeat}", ["melp.bench train"], log=io.StringIO())
+    name = f"run{repeat}-{timestep}"
+    trainer = Trainer.start(config, root / name, ["melp.bench train"], log=io.StringIO())
     trainer.train()
     trainer.scalars.close()
     return dict(trainer.totals)
 
 
-def run(repeats: int = REPEATS, threads: int = 0, backend: str = "local") -> dict:
+def run(
+    repeats: int = REPEATS, threads: int = 0, backend: str = "local", timestep: float = 0.0
+) -> dict:
     if backend == "ray":
         return run_ray(repeats)
+    if timestep:
+        return run_timestep(repeats, timestep, threads)
     n_repeats, repeats = repeats, []
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(n_repeats):
@@ -81,6 +90,36 @@ def run(repeats: int = REPEATS, threads: int = 0, backend: str = "local") -> dic
         "update_ms": per_iteration_ms("update_s"),
         "bookkeeping_ms": per_iteration_ms("bookkeeping_s"),
     }
+
+
+def run_timestep(repeats: int, timestep: float, threads: int = 0) -> dict:
+    """The same trainings on the model's physics timestep and on ``timestep``
+    (the config key), alternating repeat by repeat: iteration wall times and
+    their ratio."""
+    load_config(overrides={"timestep": timestep})  # a bad timestep fails before any run
+    model, coarse = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(repeats):
+            model.append(sum(_one_training(Path(tmp), r, threads).values()) / ITERATIONS)
+            coarse.append(sum(_one_training(Path(tmp), r, threads, timestep).values()) / ITERATIONS)
+    return {
+        "directions": DIRECTIONS, "eval_episodes": EVAL_EPISODES,
+        "episode_seconds": EPISODE_SECONDS, "iterations": ITERATIONS, "repeats": repeats,
+        "timestep": timestep, "model_wall_s": model, "timestep_wall_s": coarse,
+        "speedup": [m / c for m, c in zip(model, coarse, strict=True)],
+    }  # fmt: skip
+
+
+def timestep_table(r: dict) -> str:
+    return "\n".join([
+        f"Training iterations on the model's physics timestep and on {r['timestep']} s: "
+        f"{2 * r['directions']} perturbed + {r['eval_episodes']} evaluation episodes of "
+        f"{r['episode_seconds']} s, {r['iterations']} iterations x {r['repeats']} alternating "
+        "repeats (median [range])",
+        f"  model's timestep, per iteration   {_spread(r['model_wall_s'], 1e3, '.0f')} ms",
+        f"  {r['timestep']} s, per iteration        {_spread(r['timestep_wall_s'], 1e3, '.0f')} ms",
+        f"  speed-up                          {_spread(r['speedup'], 1, '.2f')} x",
+    ])  # fmt: skip
 
 
 def _timed_training(root: Path, name: str, config, backend) -> dict[str, float]:
@@ -142,6 +181,8 @@ def run_ray(repeats: int = REPEATS) -> dict:
 def table(r: dict) -> str:
     if "workers" in r:
         return ray_table(r)
+    if "speedup" in r:
+        return timestep_table(r)
 
     def spread(values: list[float], fmt: str) -> str:
         return (f"{format(statistics.median(values), fmt)} "

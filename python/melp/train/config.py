@@ -31,6 +31,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
+from melp.digit.controller import DEFAULT_CONFIG as DEFAULT_CONTROLLER
 from melp.digit.terrain import TERRAINS
 
 DEFAULT_CONFIG_PATH = Path(__file__).with_name("default.toml")
@@ -38,6 +39,7 @@ VERSIONS = ("v1", "v2")
 SEARCH_SCALES = ("relative", "absolute")
 MASK_NAMES = ("physical", "warm_start")
 BACKENDS = ("local", "ray")
+CONTROL_DT: float = DEFAULT_CONTROLLER["control_dt"]  # s, the control period training uses
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,6 +78,7 @@ class TrainConfig:
     slope_deg: float
     step_height: float
     model_path: str
+    timestep: float
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -115,6 +118,13 @@ class TrainConfig:
         need(self.terrain in TERRAINS, "terrain", f"one of {TERRAINS}")
         need(-45.0 < self.slope_deg < 45.0, "slope_deg", "in (-45, 45) deg")
         need(0.0 < self.step_height <= 0.5, "step_height", "in (0, 0.5] m")
+        steps = round(CONTROL_DT / self.timestep) if self.timestep > 0 else 0
+        need(
+            self.timestep == 0.0
+            or (steps >= 1 and math.isclose(steps * self.timestep, CONTROL_DT)),
+            "timestep",
+            "0 (the model's) or a divisor of the 1 ms control step",
+        )
         for name in ("initial_policy", "model_path"):
             path = getattr(self, name)
             need(path == "" or Path(path).is_file(), name, '"" or an existing file')

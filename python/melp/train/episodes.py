@@ -110,6 +110,7 @@ class EpisodeRollout:
             obs_noise=config.obs_noise,
             randomize_scales=config.randomize_scales,
             max_seconds=config.episode_seconds,
+            timestep=config.timestep or None,
         )
         self.world: HopWorld = self.rollout.world
         self.nsim = self.rollout.nsim
