@@ -178,6 +178,8 @@ def test_the_rows_kept_are_bounded_before_anything_runs() -> None:
         ({"schedule": "zigzag"}, "schedule must be one of"),
         ({"schedule": ["constant"] * 3}, "schedule must be a name or 2 names, got 3"),
         ({"schedule": ["constant", "zigzag"]}, "schedule must be one of"),
+        ({"schedule": 5}, "schedule must be a name or 2 names, got 5"),
+        ({"schedule": ["constant", 5]}, "schedule must be one of"),
         ({"torque_limit_scales": [1.0]}, r"torque_limit_scales must have shape \(2,\)"),
         ({"torque_limit_scales": [1.0, 0.0]}, "torque_limit_scale"),
         ({"torque_limit_scales": [1.0, np.nan]}, "torque_limit_scale"),

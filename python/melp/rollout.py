@@ -163,6 +163,8 @@ class BatchRollout:
             shape = (n, world.model.nv)
             if initial_qvel.shape != shape or not np.all(np.isfinite(initial_qvel)):
                 raise ValueError(f"initial_qvel must be finite with shape {shape}")
+        if not isinstance(schedule, (str, Sequence)):
+            raise ValueError(f"schedule must be a name or {n} names, got {schedule!r:.80}")
         names = [schedule] * n if isinstance(schedule, str) else list(schedule)
         if len(names) != n:
             raise ValueError(f"schedule must be a name or {n} names, got {len(names)}")
