@@ -70,6 +70,8 @@ ARGUMENT_NAMES = (
     "timestep",
     "actuation_delay",
     "obs_noise",
+    "torque_limit_scale",
+    "pushes",
 )
 
 #: Episode length (s) of the rollouts and environments fuzzed: 20 control steps.
@@ -262,10 +264,16 @@ RUN_CASES = st.fixed_dictionaries(
             st.lists(command_values(), min_size=NSIM, max_size=NSIM),
             hostile_arrays((NSIM, 3), -1e3, 1e3),
         ),
-        "schedule": SCHEDULE_NAMES,
+        "schedule": st.one_of(SCHEDULE_NAMES, st.lists(SCHEDULE_NAMES, max_size=NSIM + 1)),
         "seeds": st.one_of(
             st.lists(hostile_ints(0, 2**64 - 1), min_size=NSIM, max_size=NSIM),
             st.sampled_from(WRONG_TYPES[:5]),
+        ),
+        "torque_limit_scales": st.one_of(
+            hostile_arrays((NSIM,), -1.0, 2.0), st.sampled_from(WRONG_TYPES[:5])
+        ),
+        "pushes": st.one_of(
+            hostile_arrays((NSIM, 3), -1e3, 1e3), st.sampled_from(WRONG_TYPES[:5])
         ),
     },
 )
