@@ -416,3 +416,19 @@ def test_an_interrupt_during_the_checkpoint_waits_for_it():
         finished.append("checkpoint written")
     assert finished == ["checkpoint written"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_an_ignored_interrupt_stays_ignored_during_the_checkpoint():
+    # A background job of a script starts with SIGINT ignored; SIGTERM still stops it.
+    from melp.train.loop import deferred_interrupts
+
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with deferred_interrupts():
+            os.kill(os.getpid(), signal.SIGINT)
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        with pytest.raises(KeyboardInterrupt), deferred_interrupts():
+            os.kill(os.getpid(), signal.SIGTERM)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert signal.getsignal(signal.SIGTERM) is not signal.SIG_IGN

@@ -129,9 +129,11 @@ def policy_of(checkpoint: Checkpoint) -> SparseLinearPolicy:
 
 @contextlib.contextmanager
 def deferred_interrupts() -> Iterator[None]:
-    """SIGINT/SIGTERM wait until the block is done, then raise KeyboardInterrupt."""
+    """SIGINT/SIGTERM wait until the block is done, then raise KeyboardInterrupt.
+    A signal the process ignores (SIGINT in a background job of a script) stays
+    ignored here too."""
     received: list[int] = []
-    signals = (signal.SIGINT, signal.SIGTERM)
+    signals = [s for s in (signal.SIGINT, signal.SIGTERM) if signal.getsignal(s) != signal.SIG_IGN]
     old = {s: signal.signal(s, lambda signum, _frame: received.append(signum)) for s in signals}
     try:
         yield
