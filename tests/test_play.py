@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -81,3 +85,21 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(argv, needle, policy_fi
     err = user_error(main, [*argv, *_flags(outputs)], capsys)
     assert needle in err, err
     assert not any(p.exists() for p in outputs.values())
+
+
+def test_with_a_display_play_replays_the_run_in_mujocos_viewer(tmp_path):
+    xvfb = shutil.which("xvfb-run")
+    if xvfb is None:
+        missing = "no xvfb-run to give the viewer a display (apt-get install xvfb xauth)"
+        if os.environ.get("MELP_REQUIRE_RENDERING"):
+            pytest.fail(missing)
+        pytest.skip(missing)
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    done = subprocess.run(
+        [xvfb, "-a", "-s", "-screen 0 1280x720x24", sys.executable, "-m", "melp.play",
+         "--controller", "raibert", "--seconds", "0.5"],
+        capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "[play] viewer: 500 of 500 control steps shown" in done.stderr, done.stderr
+    assert not list(tmp_path.iterdir()), "the viewer writes nothing"

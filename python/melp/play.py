@@ -201,12 +201,14 @@ def write_video(path: Path, logs: dict[str, Any], options: dict[str, Any]) -> in
     return len(frames)
 
 
-def view(logs: dict[str, Any], options: dict[str, Any]) -> None:
-    """Replays the run in MuJoCo's viewer in real time (until the window closes)."""
+def view(logs: dict[str, Any], options: dict[str, Any]) -> int:
+    """Replays the run in MuJoCo's viewer in real time (until the window closes);
+    returns the control steps shown."""
     from mujoco import viewer
 
     model = render_model(options)
     data = mujoco.MjData(model)
+    shown = 0
     with viewer.launch_passive(model, data) as handle:
         start = time.perf_counter()
         for k, t in enumerate(logs["time"]):
@@ -215,7 +217,9 @@ def view(logs: dict[str, Any], options: dict[str, Any]) -> None:
             data.qpos[:] = logs["qpos"][k]
             mujoco.mj_forward(model, data)
             handle.sync()
+            shown += 1
             time.sleep(max(0.0, t - (time.perf_counter() - start)))
+    return shown
 
 
 # --- the paper's figures ------------------------------------------------------------
@@ -467,7 +471,9 @@ def main(argv: list[str] | None = None) -> int:
         frames = write_video(args.video, logs, options)
         print(f"[play] video: {frames} frames -> {args.video}", file=sys.stderr)
     elif viewer:
-        view(logs, options)
+        shown = view(logs, options)
+        print(f"[play] viewer: {shown} of {len(logs['time'])} control steps shown",
+              file=sys.stderr)  # fmt: skip
     return 0
 
 
