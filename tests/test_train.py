@@ -159,10 +159,16 @@ def test_each_episode_gets_its_own_torque_limit_and_push():
     def on_step(report, stepped):  # the force on each base during the step just taken
         pushed.append(simulations.xfrc_applied[:, world.base_body, 0].copy())
 
-    rollout.rollout.run(weights, commands=[e.command for e in episodes],
-                        schedule=[e.schedule for e in episodes], seeds=[e.seed for e in episodes],
-                        torque_limit_scales=[e.torque_limit_scale for e in episodes],
-                        pushes=[e.push for e in episodes], max_steps=2, on_step=on_step)  # fmt: skip
+    rollout.rollout.run(
+        weights,
+        commands=[e.command for e in episodes],
+        schedule=[e.schedule for e in episodes],
+        seeds=[e.seed for e in episodes],
+        torque_limit_scales=[e.torque_limit_scale for e in episodes],
+        pushes=[e.push for e in episodes],
+        max_steps=2,
+        on_step=on_step,
+    )
     scales = [o["torque_limit_scale"] for o in seen]
     assert scales == [e.torque_limit_scale for e in episodes] and len(set(scales)) == 2
     forces = np.array([e.push[0] for e in episodes])
