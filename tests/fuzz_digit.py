@@ -272,9 +272,7 @@ RUN_CASES = st.fixed_dictionaries(
         "torque_limit_scales": st.one_of(
             hostile_arrays((NSIM,), -1.0, 2.0), st.sampled_from(WRONG_TYPES[:5])
         ),
-        "pushes": st.one_of(
-            hostile_arrays((NSIM, 3), -1e3, 1e3), st.sampled_from(WRONG_TYPES[:5])
-        ),
+        "pushes": st.one_of(hostile_arrays((NSIM, 3), -1e3, 1e3), st.sampled_from(WRONG_TYPES[:5])),
     },
 )
 
