@@ -37,11 +37,12 @@ figures) and falls within a few seconds at 0.2 m/s: a starting point for ARS,
 as the paper's "sub-optimal policy that is able to hop for a step or two"."""
 
 DIGIT_TRAINED = Path(__file__).with_name("policies") / "digit_trained.json"
-"""The best policy so far of the project's ARS run (``training/digit-trained``: its
+"""The shipped policy of the project's ARS run (``training/digit-trained``: its
 command, configuration, code version, learning curve and resumable checkpoint):
-65 iterations from :data:`DIGIT_WARM_START` with the ``physical`` mask. Better
-than the warm start in ``python -m melp.eval`` (faster perpetual hopping, a
-third of its drift, half its velocity-tracking error) but still short of the
-paper's trained policy; the run goes on (``--resume training/digit-trained``)."""
+the best of its first 40 iterations from :data:`DIGIT_WARM_START` with the
+``physical`` mask (the run's later candidates are not better on Table I; see its
+README). Better than the warm start in ``python -m melp.eval`` (faster perpetual
+hopping, a third of its drift, half its velocity-tracking error) but still short
+of the paper's trained policy; the run goes on (``--resume training/digit-trained``)."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]
