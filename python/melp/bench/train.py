@@ -42,6 +42,7 @@ import statistics
 import tempfile
 from pathlib import Path
 
+from melp.bench.timing import per_repeat_ratio
 from melp.train import Trainer, load_config
 
 DIRECTIONS, EVAL_EPISODES, EPISODE_SECONDS = 8, 2, 3.0
@@ -106,7 +107,7 @@ def run_timestep(repeats: int, timestep: float, threads: int = 0) -> dict:
         "directions": DIRECTIONS, "eval_episodes": EVAL_EPISODES,
         "episode_seconds": EPISODE_SECONDS, "iterations": ITERATIONS, "repeats": repeats,
         "timestep": timestep, "model_wall_s": model, "timestep_wall_s": coarse,
-        "speedup": [m / c for m, c in zip(model, coarse, strict=True)],
+        "speedup": per_repeat_ratio(model, coarse),
     }  # fmt: skip
 
 
@@ -184,18 +185,14 @@ def table(r: dict) -> str:
     if "speedup" in r:
         return timestep_table(r)
 
-    def spread(values: list[float], fmt: str) -> str:
-        return (f"{format(statistics.median(values), fmt)} "
-                f"[{format(min(values), fmt)} .. {format(max(values), fmt)}]")  # fmt: skip
-
     return "\n".join([
         f"Training iterations: {2 * r['directions']} perturbed + {r['eval_episodes']} evaluation "
         f"episodes of {r['episode_seconds']} s, {r['iterations']} iterations x {r['repeats']} "
         "repeats (median [range])",
-        f"  all but the rollout, share   {spread(r['overhead_share'], '.3%')}   (target < 5 %)",
-        f"  rollout per iteration        {spread(r['rollout_ms'], '.0f')} ms",
-        f"  ARS tell per iteration       {spread(r['update_ms'], '.2f')} ms",
-        f"  bookkeeping per iteration    {spread(r['bookkeeping_ms'], '.1f')} ms",
+        f"  all but the rollout, share   {_spread(r['overhead_share'], 1, '.3%')}   (target < 5 %)",
+        f"  rollout per iteration        {_spread(r['rollout_ms'], 1, '.0f')} ms",
+        f"  ARS tell per iteration       {_spread(r['update_ms'], 1, '.2f')} ms",
+        f"  bookkeeping per iteration    {_spread(r['bookkeeping_ms'], 1, '.1f')} ms",
     ])  # fmt: skip
 
 
