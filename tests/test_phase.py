@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from melp.digit import FOOT_BODIES, load_model, standing_state
-from melp.digit.contacts import FootContacts, phase_agreement
+from melp.digit.contacts import FootContacts, SoleForces, phase_agreement
 from melp.digit.controller import DEFAULT_CONFIG, PAPER_PHASE_DETECTION
 from melp.hopping import HopOptions, HopWorld
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
@@ -208,6 +208,37 @@ def test_foot_contacts_are_mujocos_contacts_of_the_state_in_env_and_batch() -> N
     np.testing.assert_array_equal(batch_flags, logged)
 
 
+def test_sole_forces_are_zero_in_the_air_and_carry_the_weight_over_hops() -> None:
+    model = load_model()
+    feet, data = FootContacts(model), mujoco.MjData(model)
+    qpos, _ = standing_state(model)
+    data.qpos[:] = qpos
+    data.qpos[2] += 0.05  # the soles 5 cm above the floor
+    mujoco.mj_forward(model, data)
+    np.testing.assert_array_equal(feet.normal_forces(data), [0.0, 0.0])
+    before = data.qpos.copy()
+    data.qpos[2] -= 0.052  # pressed 2 mm into the floor
+    mujoco.mj_forward(model, data)
+    assert np.all(feet.normal_forces(data) > 0.0)
+    assert np.array_equal(data.qpos[3:], before[3:]), "normal_forces wrote the data"
+    for bad in (None, qpos, mujoco.MjData(mujoco.MjModel.from_xml_string("<mujoco/>"))):
+        with pytest.raises(ValueError, match="data must be an MjData of this model"):
+            feet.normal_forces(bad)
+    # Over 3 s of Raibert hopping in place the soles' mean force is the weight,
+    # less the base's vertical momentum gained (impulse = change of momentum).
+    rollout = BatchRollout(nsim=1, max_seconds=3.0, law="raibert")
+    forces = SoleForces(rollout)
+    result = rollout.run(commands=[(0.0, 0.0, 0.0)], on_step=forces, log=True)
+    world = rollout.world.model
+    mass, seconds = mujoco.mj_getTotalmass(world), 3.0
+    weight = mass * -world.opt.gravity[2]
+    log = forces.log()
+    assert log.shape == result.logs["foot_contact"].shape
+    assert np.all(log[~result.logs["foot_contact"]] == 0.0), "force without a contact"
+    impulse = mass * result.logs["qvel"][-1, 0, 2] / seconds
+    assert log.sum(axis=2).mean() == pytest.approx(weight + impulse, rel=0.03)
+
+
 def _synthetic(pattern: str) -> np.ndarray:
     return np.array([c == "1" for c in pattern])
 
@@ -283,6 +314,6 @@ def test_the_command_line_measures_a_baseline(capsys) -> None:
 
     assert main(["--controller", "raibert", "--commands", "0,0.2", "--seconds", "1"]) == 0
     rows = capsys.readouterr().out.strip().splitlines()
-    assert len(rows) == 4 and "flight touching" in rows[0]
+    assert len(rows) == 4 and "flight touching" in rows[0] and "flight-touching force" in rows[0]
     assert [row.split("|")[1].strip() for row in rows[2:]] == ["0.00", "0.20"]
-    assert all(row.split("|")[8].strip() == "1.00" for row in rows[2:]), rows  # survived 1 s
+    assert all(row.split("|")[9].strip() == "1.00" for row in rows[2:]), rows  # survived 1 s

@@ -5,6 +5,7 @@ well a controller's stance/flight phase agrees with it.
 
     feet = FootContacts(model)                  # the soles and the ground of this model
     touching = feet.flags(data.qpos)            # (2,) bool: left, right sole on the ground
+    forces = feet.normal_forces(data)           # (2,) N, after mj_forward(model, data)
     ...                                         # per control step: log flight, touching
     result = phase_agreement(flight, touching, dt=0.001)
     result.agreement, result.false_touchdowns, result.median_delay_s
@@ -26,6 +27,11 @@ Rules that matter:
   does not restart the clock).
 * It is the same measurement for every controller (MELP, Raibert,
   SLIP-tracking): it only reads logs.
+* :meth:`FootContacts.normal_forces` is the ground's normal force on each sole
+  (MuJoCo's contact forces) and :class:`SoleForces` records it through a
+  batched rollout: it tells a sole that still pushes on the ground from one
+  merely grazing it. The table's ``flight-touching force`` is the median force on the
+  soles over the steps the controller calls flight while a sole touches.
 
 ``python -m melp.digit.contacts [--controller initial] [--commands 0,0.1,0.2,0.3]
 [--seconds 15] [--paper]`` prints these figures for a controller (default the
@@ -78,14 +84,62 @@ class FootContacts:
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         touching = np.zeros(2, dtype=bool)
-        for contact in d.contact[: d.ncon]:
+        for leg, _ in self._sole_contacts(d):
+            touching[leg] = True
+        return touching
+
+    def normal_forces(self, data: mujoco.MjData) -> np.ndarray:
+        """(2,) N: the normal force the ground exerts on the left and right soles
+        in ``data``, an ``MjData`` of this model after ``mj_forward`` (or
+        ``mj_step``): the sum of MuJoCo's contact forces (``mj_contactForce``)
+        over the contacts :meth:`flags` counts. Reads ``data`` only."""
+        if not isinstance(data, mujoco.MjData) or data.qpos.shape != (self.model.nq,):
+            raise ValueError(f"data must be an MjData of this model (nq = {self.model.nq}), "
+                             f"got {type(data).__name__}")  # fmt: skip
+        forces, wrench = np.zeros(2), np.zeros(6)
+        for leg, index in self._sole_contacts(data):
+            mujoco.mj_contactForce(self.model, data, index, wrench)
+            forces[leg] += wrench[0]  # the contact frame's first axis is the normal
+        return forces
+
+    def _sole_contacts(self, data: mujoco.MjData):
+        """(leg, contact index) of each active contact between a sole and the ground."""
+        m = self.model
+        for index, contact in enumerate(data.contact[: data.ncon]):
             if contact.exclude != 0:
                 continue
             for geom, other in ((contact.geom1, contact.geom2), (contact.geom2, contact.geom1)):
                 leg = self._foot_of_body.get(int(m.geom_bodyid[geom]))
                 if leg is not None and int(other) in self._ground:
-                    touching[leg] = True
-        return touching
+                    yield leg, index
+
+
+class SoleForces:
+    """The ground's normal force on each sole of every simulation of a
+    :class:`melp.rollout.BatchRollout`, after each control step: pass it as
+    ``run(on_step=...)``, then :meth:`log` is (T, B, 2) N, aligned with the
+    rollout's logs (zero once a simulation has ended). Each state is copied out
+    of the batch (``get_data``) and ``mj_forward`` run on the copy, with the
+    controls just applied: measuring cannot change the run."""
+
+    def __init__(self, rollout):
+        self._rollout = rollout
+        self._feet = FootContacts(rollout.world.model)
+        self._data = mujoco.MjData(rollout.world.model)
+        self._rows: list[np.ndarray] = []
+
+    def __call__(self, report: dict, stepped: np.ndarray) -> None:
+        model, data = self._feet.model, self._data
+        row = np.zeros((self._rollout.nsim, 2))
+        for sim in np.flatnonzero(stepped):
+            self._rollout.batch.get_data(int(sim), data)
+            mujoco.mj_forward(model, data)
+            row[sim] = self._feet.normal_forces(data)
+        self._rows.append(row)
+
+    def log(self) -> np.ndarray:
+        """(T, B, 2): the forces (N) recorded so far, left and right sole."""
+        return np.stack(self._rows) if self._rows else np.zeros((0, self._rollout.nsim, 2))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -182,21 +236,25 @@ def agreement_table(commands: list[float], seconds: float, controller: str = "in
     n = len(commands)
     rollout = BatchRollout(nsim=n, max_seconds=seconds, controller=config or {},
                            **chosen.world_options())  # fmt: skip
+    forces = SoleForces(rollout)
     result = rollout.run(**chosen.run_arguments(n), commands=[(v, 0.0, 0.0) for v in commands],
-                         log=True)  # fmt: skip
-    dt = rollout.world.control_dt
+                         log=True, on_step=forces)  # fmt: skip
+    dt, sole_forces = rollout.world.control_dt, forces.log().sum(axis=2)
     rows = ["| command (m/s) | agreement | false touchdowns | touchdowns | median delay (ms) "
-            "| stance airborne | flight touching | survived (s) | mean x velocity (m/s) |",
-            "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+            "| stance airborne | flight touching | flight-touching force (N, median) | survived (s) "
+            "| mean x velocity (m/s) |",
+            "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for b, command in enumerate(commands):
         length = int(result.lengths[b])
-        r = phase_agreement(result.logs["flight"][:length, b],
-                            result.logs["foot_contact"][:length, b], dt)  # fmt: skip
+        flight = result.logs["flight"][:length, b]
+        touching = result.logs["foot_contact"][:length, b]
+        r = phase_agreement(flight, touching, dt)
+        loaded = sole_forces[:length, b][flight & touching.any(axis=1)]
         x = result.logs["base_position"][:length, b, 0]
         rows.append(f"| {command:.2f} | {r.agreement:.3f} | {r.false_touchdowns} | {r.touchdowns} "
                     f"| {1e3 * r.median_delay_s:.1f} | {r.stance_airborne:.3f} "
-                    f"| {r.flight_touching:.3f} | {length * dt:.2f} "
-                    f"| {(x[-1] - x[0]) / (length * dt):+.3f} |")  # fmt: skip
+                    f"| {r.flight_touching:.3f} | {np.median(loaded) if loaded.size else 0.0:.0f} "
+                    f"| {length * dt:.2f} | {(x[-1] - x[0]) / (length * dt):+.3f} |")  # fmt: skip
     return "\n".join(rows)
 
 
