@@ -461,7 +461,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"[play] {controller.name} ({controller.source}), command {command}, "
           f"{args.seconds:g} s", file=sys.stderr)  # fmt: skip
     logs = simulate(controller, options, command, args.seed, progress=args.seconds > 3)
-    print(f"[play] {'fell' if logs['fell'] else 'hopped'} for {logs['time'][-1]:.2f} s",
+    print(f"[play] {'fell after' if logs['fell'] else 'hopped for'} {logs['time'][-1]:.2f} s",
           file=sys.stderr)  # fmt: skip
     if args.log is not None:
         save_log(args.log, logs, controller, options)
