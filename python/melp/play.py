@@ -39,6 +39,7 @@ import json
 import math
 import os
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -62,6 +63,7 @@ VIDEO_FPS = 30
 VIDEO_SIZE = (480, 848)  # height, width (multiples of 16 for H.264)
 MIN_FLIGHT = 0.05  # s, as melp.eval's touchdowns
 PROGRESS_EVERY = 2.0  # s of simulated time
+VIEWER_CLOSE_S = 10.0  # s, the longest wait for the viewer to close its window
 
 
 # --- the run -------------------------------------------------------------------
@@ -209,6 +211,7 @@ def view(logs: dict[str, Any], options: dict[str, Any]) -> int:
     model = render_model(options)
     data = mujoco.MjData(model)
     shown = 0
+    before = set(threading.enumerate())
     with viewer.launch_passive(model, data) as handle:
         start = time.perf_counter()
         for k, t in enumerate(logs["time"]):
@@ -219,6 +222,10 @@ def view(logs: dict[str, Any], options: dict[str, Any]) -> int:
             handle.sync()
             shown += 1
             time.sleep(max(0.0, t - (time.perf_counter() - start)))
+    # The viewer's window thread destroys its window after the handle closes; an
+    # exit before that (GLFW terminating under it) crashes the process.
+    for thread in set(threading.enumerate()) - before:
+        thread.join(timeout=VIEWER_CLOSE_S)
     return shown
 
 
