@@ -87,7 +87,9 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(argv, needle, policy_fi
     assert not any(p.exists() for p in outputs.values())
 
 
-def test_with_a_display_play_replays_the_run_in_mujocos_viewer(tmp_path):
+def test_with_a_display_play_replays_the_run_in_mujocos_viewer_and_exits_cleanly(tmp_path):
+    # Three runs: before play joined the viewer's window thread, about half the
+    # runs crashed (or hung) at exit while the window was being destroyed.
     xvfb = shutil.which("xvfb-run")
     if xvfb is None:
         missing = "no xvfb-run to give the viewer a display (apt-get install xvfb xauth)"
@@ -95,11 +97,12 @@ def test_with_a_display_play_replays_the_run_in_mujocos_viewer(tmp_path):
             pytest.fail(missing)
         pytest.skip(missing)
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
-    done = subprocess.run(
-        [xvfb, "-a", "-s", "-screen 0 1280x720x24", sys.executable, "-m", "melp.play",
-         "--controller", "raibert", "--seconds", "0.5"],
-        capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr
-    assert "[play] viewer: 500 of 500 control steps shown" in done.stderr, done.stderr
+    for _ in range(3):
+        done = subprocess.run(
+            [xvfb, "-a", "-s", "-screen 0 1280x720x24", sys.executable, "-m", "melp.play",
+             "--controller", "raibert", "--seconds", "0.5"],
+            capture_output=True, text=True, timeout=60, cwd=tmp_path, env=env,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        assert "[play] viewer: 500 of 500 control steps shown" in done.stderr, done.stderr
     assert not list(tmp_path.iterdir()), "the viewer writes nothing"
