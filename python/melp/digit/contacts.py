@@ -46,11 +46,16 @@ import argparse
 import dataclasses
 import math
 import sys
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from .model import FOOT_BODIES, SIDES
+
+if TYPE_CHECKING:
+    from melp.rollout import BatchRollout
 
 
 class FootContacts:
@@ -102,7 +107,7 @@ class FootContacts:
             forces[leg] += wrench[0]  # the contact frame's first axis is the normal
         return forces
 
-    def _sole_contacts(self, data: mujoco.MjData):
+    def _sole_contacts(self, data: mujoco.MjData) -> Iterator[tuple[int, int]]:
         """(leg, contact index) of each active contact between a sole and the ground."""
         m = self.model
         for index, contact in enumerate(data.contact[: data.ncon]):
@@ -122,7 +127,7 @@ class SoleForces:
     of the batch (``get_data``) and ``mj_forward`` run on the copy, with the
     controls just applied: measuring cannot change the run."""
 
-    def __init__(self, rollout):
+    def __init__(self, rollout: BatchRollout):
         self._rollout = rollout
         self._feet = FootContacts(rollout.world.model)
         self._data = mujoco.MjData(rollout.world.model)
@@ -241,8 +246,8 @@ def agreement_table(commands: list[float], seconds: float, controller: str = "in
                          log=True, on_step=forces)  # fmt: skip
     dt, sole_forces = rollout.world.control_dt, forces.log().sum(axis=2)
     rows = ["| command (m/s) | agreement | false touchdowns | touchdowns | median delay (ms) "
-            "| stance airborne | flight touching | flight-touching force (N, median) | survived (s) "
-            "| mean x velocity (m/s) |",
+            "| stance airborne | flight touching | flight-touching force (N, median) "
+            "| survived (s) | mean x velocity (m/s) |",
             "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for b, command in enumerate(commands):
         length = int(result.lengths[b])
