@@ -216,16 +216,18 @@ def test_sole_forces_are_zero_in_the_air_and_carry_the_weight_over_hops() -> Non
     data.qpos[2] += 0.05  # the soles 5 cm above the floor
     mujoco.mj_forward(model, data)
     np.testing.assert_array_equal(feet.normal_forces(data), [0.0, 0.0])
-    before = data.qpos.copy()
     data.qpos[2] -= 0.052  # pressed 2 mm into the floor
     mujoco.mj_forward(model, data)
+    before = [data.qpos.copy(), data.qacc.copy(), data.efc_force.copy()]
     assert np.all(feet.normal_forces(data) > 0.0)
-    assert np.array_equal(data.qpos[3:], before[3:]), "normal_forces wrote the data"
+    after = [data.qpos, data.qacc, data.efc_force]
+    for field_before, field_after in zip(before, after, strict=True):
+        np.testing.assert_array_equal(field_after, field_before, "normal_forces wrote the data")
     for bad in (None, qpos, mujoco.MjData(mujoco.MjModel.from_xml_string("<mujoco/>"))):
         with pytest.raises(ValueError, match="data must be an MjData of this model"):
             feet.normal_forces(bad)
-    # Over 3 s of Raibert hopping in place the soles' mean force is the weight,
-    # less the base's vertical momentum gained (impulse = change of momentum).
+    # Over 3 s of Raibert hopping in place the soles' mean force is the weight plus
+    # the base's change of vertical momentum over the time (impulse = that change).
     rollout = BatchRollout(nsim=1, max_seconds=3.0, law="raibert")
     forces = SoleForces(rollout)
     result = rollout.run(commands=[(0.0, 0.0, 0.0)], on_step=forces, log=True)
