@@ -1,10 +1,14 @@
 """Fixtures shared by the test modules: the two Digit models; rendering tests
 skip (saying what to install) on a machine with no OpenGL backend, unless
-MELP_REQUIRE_RENDERING is set (CI sets it, so there they run or fail)."""
+MELP_REQUIRE_RENDERING is set (CI sets it, so there they run or fail). The
+Ctrl-C tests get Python's own SIGINT handler even where pytest was started as a
+background job of a script (which starts with SIGINT ignored, inherited by the
+processes the tests start)."""
 
 from __future__ import annotations
 
 import os
+import signal
 from pathlib import Path
 
 # isort: off
@@ -18,6 +22,9 @@ from melp.digit import load_model
 from melp.rendering import RenderingUnavailable
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def reference_path() -> Path | None:
