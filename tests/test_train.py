@@ -20,6 +20,7 @@ import pytest
 
 from checks import user_error
 from melp._core import ACTION_NAMES, ACTION_PARITY, OBSERVATION_NAMES, OBSERVATION_PARITY
+from melp.digit.controller import DEFAULT_CONFIG as DEFAULT_CONTROLLER
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 from melp.train import Trainer, initial_checkpoint, load_config, policy_of
 from melp.train.__main__ import main
@@ -105,6 +106,8 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"timestep": 0.0007}, "timestep must be 0 .* or a divisor of the 1 ms control step"),
         ({"timestep": -0.001}, "timestep must be 0"),
         ({"timestep": 0.002}, "timestep must be 0"),
+        ({"reward_weights": [100.0, 100.0, 30.0]}, "reward_weights must be four numbers"),
+        ({"reward_weights": [100.0, 100.0, 30.0, 0.0]}, "reward_weights must be four numbers > 0"),
     ],
 )
 def test_bad_config_values_are_value_errors_naming_the_key(values, match):
@@ -183,6 +186,20 @@ def test_training_rollouts_run_on_the_configured_timestep():
     assert EpisodeRollout(tiny_config()).world.model.opt.timestep == 0.0005  # the model's
     coarse = EpisodeRollout(tiny_config(timestep=0.001)).world
     assert coarse.model.opt.timestep == 0.001 and coarse.substeps == 1
+
+
+def test_training_rollouts_score_with_the_configured_reward_weights():
+    default, shaped = tiny_config(), tiny_config(reward_weights=[100.0, 100.0, 30.0, 1000.0])
+    assert default.reward_weights == tuple(DEFAULT_CONTROLLER["reward_weights"])  # eq. 13's
+    episodes = iteration_episodes(default, 0)
+    weights = np.stack([policy_of(initial_checkpoint(default)).weights] * len(episodes))
+    returns = []
+    for config in (default, shaped):
+        rollout = EpisodeRollout(config)
+        assert rollout.world.options.controller["reward_weights"] == list(config.reward_weights)
+        returns.append(rollout.run(weights, None, None, episodes).returns)
+    # Only the hop-velocity kernel changed, and it is <= 1 per step: the shaped return is lower.
+    assert np.all(returns[1] < returns[0]) and np.all(returns[0] - returns[1] <= 300 + 1e-9)
 
 
 # --- the loop --------------------------------------------------------------------

@@ -79,6 +79,7 @@ class TrainConfig:
     step_height: float
     model_path: str
     timestep: float
+    reward_weights: tuple[float, float, float, float]
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -125,6 +126,7 @@ class TrainConfig:
             "timestep",
             "0 (the model's) or a divisor of the 1 ms control step",
         )
+        need(all(w > 0 for w in self.reward_weights), "reward_weights", "four numbers > 0")
         for name in ("initial_policy", "model_path"):
             path = getattr(self, name)
             need(path == "" or Path(path).is_file(), name, '"" or an existing file')
@@ -199,6 +201,10 @@ def _checked_type(name: str, annotation: str, value: Any) -> Any:
     if annotation == "tuple[float, float]":
         if not isinstance(value, (list, tuple)) or len(value) != 2:
             raise ValueError(f"{name} must be two numbers [lo, hi], got {value!r}")
+        return tuple(_checked_type(name, "float", v) for v in value)
+    if annotation == "tuple[float, float, float, float]":
+        if not isinstance(value, (list, tuple)) or len(value) != 4:
+            raise ValueError(f"{name} must be four numbers, got {value!r}")
         return tuple(_checked_type(name, "float", v) for v in value)
     raise TypeError(f"no check for {annotation}")  # pragma: no cover
 
