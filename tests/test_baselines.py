@@ -16,6 +16,7 @@ import pytest
 import melp  # noqa: F401  (registers melp/DigitHop-v0)
 from checks import assert_same_bits
 from melp.digit import FLOOR_GEOM
+from melp.digit.contacts import phase_agreement
 from melp.digit.controller import DEFAULT_CONFIG, controller_config, robot_layout
 from melp.hopping import LAWS, HopOptions
 from melp.rollout import BatchRollout
@@ -176,3 +177,30 @@ def test_baseline_rollouts_are_bitwise_reproducible_at_any_thread_count(law: str
     for other in runs[1:]:
         assert_same_bits(runs[0], other)
     assert_same_bits(runs[0][:, 1], alone.logs["base_position"][:, 0])
+
+
+
+def _agreement(law: str, retraction: list[float]) -> float:
+    """The phase agreement with MuJoCo's contacts over 8 s at 0.1 m/s."""
+    key = {"raibert": "raibert", "slip": "slip_tracking"}[law]
+    rollout = BatchRollout(nsim=1, law=law, max_seconds=8.0,
+                           controller={key: {"balance": {"liftoff_retraction": retraction}}})  # fmt: skip
+    result = rollout.run(commands=[(0.1, 0.0, 0.0)], log=True)
+    assert not result.terminated[0]
+    flight, touching = result.logs["flight"][:, 0], result.logs["foot_contact"][:, 0]
+    measured = phase_agreement(flight, touching, rollout.world.control_dt)
+    assert measured.false_touchdowns == 0
+    return measured.agreement
+
+
+@pytest.mark.parametrize("law", BASELINES)
+def test_the_liftoff_retraction_raises_the_phase_agreement(law: str) -> None:
+    """Lifting the flight feet at liftoff ends the contact the controller
+    already calls flight sooner (the baselines' main disagreement)."""
+    key = {"raibert": "raibert", "slip": "slip_tracking"}[law]
+    tuned = DEFAULT_CONFIG[key]["balance"]["liftoff_retraction"]
+    assert tuned[0] > 0 and tuned[1] > 0
+    without, with_it = _agreement(law, [0.0, 0.0]), _agreement(law, tuned)
+    assert with_it > without + 0.004, (without, with_it)  # measured: +0.012, +0.006
+    with pytest.raises(ValueError, match="liftoff_retraction"):
+        controller_config({key: {"balance": {"liftoff_retraction": [0.05, -0.01]}}})

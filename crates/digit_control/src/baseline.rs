@@ -51,6 +51,10 @@ pub struct BalanceConfig {
     /// Flight: foot placement per m/s of heading and lateral speed error
     /// (s), Raibert's `k_ẋ`.
     pub speed_gains: [f64; 2],
+    /// Flight: the sole target raised by this height (m) over this time
+    /// (s) after liftoff, then back to `foot_offset`'s height: pulls the
+    /// feet off the ground at once. `[0, 0]`: no retraction.
+    pub liftoff_retraction: [f64; 2],
 }
 
 impl Default for BalanceConfig {
@@ -63,6 +67,7 @@ impl Default for BalanceConfig {
             toe_gains: [400.0, 4.0],
             foot_offset: [0.0, 0.1, -1.0],
             speed_gains: [0.1, 0.1],
+            liftoff_retraction: [0.0, 0.0],
         }
     }
 }
@@ -78,6 +83,16 @@ impl BalanceConfig {
             &self.speed_gains,
         ] {
             finite(name, group)?;
+        }
+        if !self
+            .liftoff_retraction
+            .iter()
+            .all(|v| v.is_finite() && *v >= 0.0)
+        {
+            return Err(MelpError::Invalid {
+                name,
+                message: "liftoff_retraction (height m, time s) must be finite and >= 0".into(),
+            });
         }
         for &v in &self.toe_gains {
             positive(name, v)?;
@@ -252,6 +267,12 @@ pub(crate) fn flight_torques(
     placement: [f64; 2],
 ) -> [[f64; 6]; 2] {
     let hip_yaw = hip_yaw_target(sim, base);
+    let [raise, raise_time] = gains.liftoff_retraction;
+    let height = if sim.time - sim.phase_start < raise_time {
+        gains.foot_offset[2] + raise
+    } else {
+        gains.foot_offset[2]
+    };
     std::array::from_fn(|leg| {
         let sign = LEG_SIGN[leg];
         let (q, qd) = sim.leg_joints(layout, leg);
@@ -259,7 +280,7 @@ pub(crate) fn flight_torques(
         let target = [
             placement[0] + gains.foot_offset[0] + com.offset[0],
             sign * (placement[1] + com.offset[1]) + gains.foot_offset[1],
-            gains.foot_offset[2],
+            height,
         ];
         let mut torques = [0.0; 6];
         torques[1] = hip_yaw_torque(config, sign * hip_yaw, &q, &qd);

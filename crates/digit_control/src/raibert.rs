@@ -41,6 +41,14 @@ use slip_core::error::{finite, positive, Result};
 /// 0.1–0.3 m/s commands but reaches only 0.01, 0.06 and 0.10 m/s, falls
 /// after 1.6 s under a 40 N forward push in every stance. Gains tuned for
 /// the phase machine they were tuned with: retune after changing it.
+/// `balance.liftoff_retraction` came later, from a sweep of the phase
+/// agreement (`python -m melp.digit.contacts --controller raibert`, 15 s at
+/// 0–0.3 m/s): a 6 cm lift for 20 ms raised it from 0.947–0.949 to
+/// 0.957–0.962 with no false touchdown; 3 cm gave 0.950–0.961 with one
+/// per episode, 10 cm for 10 ms fell at 0.1 m/s. The figures above are
+/// from before it; with it, `python -m melp.eval --controllers raibert
+/// --quick` hops through the 40 N push (was 1.6 s) and last-10-s speeds at
+/// 0.1–0.3 m/s are 0.03, 0.07 and 0.09 m/s over 30 s.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RaibertConfig {
@@ -73,6 +81,7 @@ impl Default for RaibertConfig {
                 toe_gains: [400.0, 4.0],
                 foot_offset: [-0.0220, 0.0944, -1.075],
                 speed_gains: [0.122, 0.119],
+                liftoff_retraction: [0.06, 0.02],
             },
             leg_stiffness: 2.92e4,
             leg_damping: 0.0,
@@ -208,5 +217,9 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("raibert"));
+        let mut config = RaibertConfig::default();
+        config.balance.liftoff_retraction = [-0.01, 0.02];
+        let error = config.validate().unwrap_err().to_string();
+        assert!(error.contains("liftoff_retraction"), "{error}");
     }
 }

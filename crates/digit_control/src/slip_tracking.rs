@@ -47,7 +47,13 @@ const TABLE_ATOL: f64 = 1e-10;
 /// (110 flights, median 0.14 s airborne; +0.05 m/s drift), hops on at
 /// 0.1, 0.2 and 0.3 m/s commands reaching 0.085, 0.17 and 0.24 m/s;
 /// falls after 20.6 s under a 40 N forward push in every stance. Retune
-/// after changing the phase machine.
+/// after changing the phase machine. `balance.liftoff_retraction` came
+/// later, from a sweep of the phase agreement (`python -m
+/// melp.digit.contacts --controller slip`, 15 s at 0–0.3 m/s): a 3 cm lift
+/// for 20 ms raised it from 0.953–0.962 to 0.959–0.965 with no false
+/// touchdown; 6 cm gave two false touchdowns at 0.3 m/s, 10 cm fell in
+/// place. The figures above are from before it (with it: 0.084, 0.17 and
+/// 0.25 m/s over the last 10 s of 30).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SlipTrackingConfig {
@@ -83,6 +89,7 @@ impl Default for SlipTrackingConfig {
                 toe_gains: [400.0, 4.0],
                 foot_offset: [0.0, 0.109, -1.04],
                 speed_gains: [0.115, 0.12],
+                liftoff_retraction: [0.03, 0.02],
             },
             stiffness: 4.5e4,
             jump_height: 0.0288,

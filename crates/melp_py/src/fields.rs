@@ -226,7 +226,7 @@ from_dict!(defaults ControllerConfig {
 });
 from_dict!(defaults BalanceConfig {
     pitch_reference, hip_pitch_gains, roll_gains, ankle_pitch_gains, toe_gains, foot_offset,
-    speed_gains,
+    speed_gains, liftoff_retraction,
 });
 from_dict!(defaults RaibertConfig {
     balance, leg_stiffness, leg_damping, energy_gain, max_thrust_stiffness, max_leg_force,
@@ -280,7 +280,7 @@ to_dict!(ControllerConfig {
 });
 to_dict!(BalanceConfig {
     pitch_reference, hip_pitch_gains, roll_gains, ankle_pitch_gains, toe_gains, foot_offset,
-    speed_gains; named; nested
+    speed_gains, liftoff_retraction; named; nested
 });
 to_dict!(RaibertConfig {
     leg_stiffness, leg_damping, energy_gain, max_thrust_stiffness, max_leg_force, hip_thrust,
