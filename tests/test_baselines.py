@@ -22,6 +22,7 @@ from melp.hopping import LAWS, HopOptions
 from melp.rollout import BatchRollout
 
 BASELINES = ("raibert", "slip")
+GAIN_GROUP = {"raibert": "raibert", "slip": "slip_tracking"}  # each law's controller option
 HOP_SECONDS = 30.0
 MIN_FLIGHT = 0.02  # s: the shortest airborne stretch counted as a flight phase
 
@@ -179,12 +180,10 @@ def test_baseline_rollouts_are_bitwise_reproducible_at_any_thread_count(law: str
     assert_same_bits(runs[0][:, 1], alone.logs["base_position"][:, 0])
 
 
-
 def _agreement(law: str, retraction: list[float]) -> float:
     """The phase agreement with MuJoCo's contacts over 8 s at 0.1 m/s."""
-    key = {"raibert": "raibert", "slip": "slip_tracking"}[law]
-    rollout = BatchRollout(nsim=1, law=law, max_seconds=8.0,
-                           controller={key: {"balance": {"liftoff_retraction": retraction}}})  # fmt: skip
+    gains = {GAIN_GROUP[law]: {"balance": {"liftoff_retraction": retraction}}}
+    rollout = BatchRollout(nsim=1, law=law, max_seconds=8.0, controller=gains)
     result = rollout.run(commands=[(0.1, 0.0, 0.0)], log=True)
     assert not result.terminated[0]
     flight, touching = result.logs["flight"][:, 0], result.logs["foot_contact"][:, 0]
@@ -197,7 +196,7 @@ def _agreement(law: str, retraction: list[float]) -> float:
 def test_the_liftoff_retraction_raises_the_phase_agreement(law: str) -> None:
     """Lifting the flight feet at liftoff ends the contact the controller
     already calls flight sooner (the baselines' main disagreement)."""
-    key = {"raibert": "raibert", "slip": "slip_tracking"}[law]
+    key = GAIN_GROUP[law]
     tuned = DEFAULT_CONFIG[key]["balance"]["liftoff_retraction"]
     assert tuned[0] > 0 and tuned[1] > 0
     without, with_it = _agreement(law, [0.0, 0.0]), _agreement(law, tuned)

@@ -10,14 +10,14 @@ from melp.rollout import BatchRollout
 
 
 @pytest.mark.slow
-def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_m_per_s_with_real_flights():
+def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_and_0_2_m_per_s_with_real_flights():
     weights = SparseLinearPolicy.load(DIGIT_TRAINED).weights
-    commands = [(0.0, 0.0, 0.0), (0.1, 0.0, 0.0)]
-    rollout = BatchRollout(nsim=2, max_seconds=10.0)
-    result = rollout.run(np.stack([weights] * 2), commands=commands, log=True)
+    commands = [(0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (0.2, 0.0, 0.0)]
+    rollout = BatchRollout(nsim=3, max_seconds=10.0)
+    result = rollout.run(np.stack([weights] * 3), commands=commands, log=True)
     assert not result.diverged.any()
     np.testing.assert_array_equal(result.lengths, rollout.world.max_steps)  # no fall
-    airborne = ~result.logs["foot_contact"].any(axis=2)  # (T, 2): neither sole down
+    airborne = ~result.logs["foot_contact"].any(axis=2)  # (T, 3): neither sole down
     flights = (np.diff(airborne.astype(int), axis=0) == 1).sum(axis=0)
     assert np.all(flights >= 15), flights  # a hop every ~0.4 s, both feet off the floor
     base_height = result.logs["base_position"][:, :, 2]

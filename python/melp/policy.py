@@ -37,12 +37,13 @@ figures) and falls within a few seconds at 0.2 m/s: a starting point for ARS,
 as the paper's "sub-optimal policy that is able to hop for a step or two"."""
 
 DIGIT_TRAINED = Path(__file__).with_name("policies") / "digit_trained.json"
-"""The shipped policy of the project's ARS run (``training/digit-trained``: its
-command, configuration, code version, learning curve and resumable checkpoint):
-the best of its first 40 iterations from :data:`DIGIT_WARM_START` with the
-``physical`` mask (the run's later candidates are not better on Table I; see its
-README). Better than the warm start in ``python -m melp.eval`` (faster perpetual
-hopping, a third of its drift, half its velocity-tracking error) but still short
-of the paper's trained policy; the run goes on (``--resume training/digit-trained``)."""
+"""The shipped policy of the project's ARS runs: stage 3's best of its first 30
+iterations (``training/digit-trained-stage3``: its command, configuration, code
+version, learning curve and resumable checkpoint), trained from stage 1's best of
+iteration 40 (``training/digit-trained``, itself from :data:`DIGIT_WARM_START`,
+with the ``physical`` mask). In ``python -m melp.eval`` it hops perpetually to
+0.25 m/s with a third less drift and heading-tracking error than stage 1's, and
+tracks ±0.05 m/s sideways, but it is still short of the paper's trained policy
+(``training/README.md`` says what limits it)."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]
