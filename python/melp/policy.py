@@ -42,8 +42,8 @@ iterations (``training/digit-trained-stage3``: its command, configuration, code
 version, learning curve and resumable checkpoint), trained from stage 1's best of
 iteration 40 (``training/digit-trained``, itself from :data:`DIGIT_WARM_START`,
 with the ``physical`` mask). In ``python -m melp.eval`` it hops perpetually to
-0.25 m/s with a third less drift and heading-tracking error than stage 1's, and
-tracks ±0.05 m/s sideways, but it is still short of the paper's trained policy
+0.25 m/s, with a third less drift and a quarter less heading-tracking error
+than stage 1's, and tracks ±0.05 m/s sideways, but it is still short of the paper's trained policy
 (``training/README.md`` says what limits it)."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]

@@ -178,6 +178,10 @@ def _toml_value(value: Any) -> str:
     raise TypeError(f"cannot write {value!r} as TOML")
 
 
+_FLOAT_TUPLES = {"tuple[float, float]": "two numbers [lo, hi]",
+                 "tuple[float, float, float, float]": "four numbers"}  # fmt: skip
+
+
 def _checked_type(name: str, annotation: str, value: Any) -> Any:
     """``value`` as the field's type; a mismatch is a ValueError naming ``name``."""
     if annotation == "bool":
@@ -198,13 +202,9 @@ def _checked_type(name: str, annotation: str, value: Any) -> Any:
         if not isinstance(value, str):
             raise ValueError(f"{name} must be a string, got {value!r}")
         return value
-    if annotation == "tuple[float, float]":
-        if not isinstance(value, (list, tuple)) or len(value) != 2:
-            raise ValueError(f"{name} must be two numbers [lo, hi], got {value!r}")
-        return tuple(_checked_type(name, "float", v) for v in value)
-    if annotation == "tuple[float, float, float, float]":
-        if not isinstance(value, (list, tuple)) or len(value) != 4:
-            raise ValueError(f"{name} must be four numbers, got {value!r}")
+    if annotation in _FLOAT_TUPLES:
+        if not isinstance(value, (list, tuple)) or len(value) != annotation.count("float"):
+            raise ValueError(f"{name} must be {_FLOAT_TUPLES[annotation]}, got {value!r}")
         return tuple(_checked_type(name, "float", v) for v in value)
     raise TypeError(f"no check for {annotation}")  # pragma: no cover
 
