@@ -112,7 +112,12 @@ pub struct ControllerConfig {
     pub touchdown_clearance: f64,
     /// Shin-spring compression (rad) below which both legs count as
     /// unloaded, which a liftoff needs (10 mrad, the touchdown threshold
-    /// it shared before).
+    /// it shared before). A lower threshold calls liftoff nearer the soles'
+    /// last contact, but the gaits then miss liftoffs and stay in stance
+    /// in the air (`melp.digit.contacts.agreement_table`, 15 s at 0, 0.1,
+    /// 0.2, 0.3 m/s): Raibert's agreement rises from 0.957–0.962 to
+    /// 0.963–0.975 at 1.5 mrad but it falls at 0.3 m/s at 1 mrad; SLIP
+    /// tracking stops hopping in place within 7.1 s at 3 mrad.
     pub liftoff_deflection: f64,
     /// The point whose SLIP hop is planned and tracked ([`SlipOrigin`];
     /// the paper's: `base`). `centre_of_mass` takes the layout's
