@@ -38,8 +38,9 @@ as the paper's "sub-optimal policy that is able to hop for a step or two"."""
 
 DIGIT_TRAINED = Path(__file__).with_name("policies") / "digit_trained.json"
 """The shipped policy of the project's ARS runs: stage 3's best of its first 30
-iterations (``training/digit-trained-stage3``: its command, configuration, code
-version, learning curve and resumable checkpoint), trained from stage 1's best of
+iterations (``training/digit-trained-stage3``, kept there as
+``iteration-29.json``, with the run's command, configuration, code version,
+learning curve and resumable checkpoint), trained from stage 1's best of
 iteration 40 (``training/digit-trained``, itself from :data:`DIGIT_WARM_START`,
 with the ``physical`` mask). In ``python -m melp.eval`` it hops perpetually to
 0.25 m/s, with a third less drift and a quarter less heading-tracking error
