@@ -113,26 +113,44 @@ def test_a_skip_late_in_a_stance_does_not_start_a_new_hop(slow_episodes) -> None
 # --- the controller's view of the feet --------------------------------------------
 
 
-def test_a_compressed_spring_with_the_soles_high_above_the_ground_is_no_landing() -> None:
+def _in_flight_5_cm_up(config: dict):
+    """A controller of ``config`` just lifted off and in flight 5 cm above the
+    ground, falling, its left spring compressed by 20 mrad: the controller,
+    that state (qpos, qvel)."""
     world = HopWorld(HopOptions())
     model = world.model
     shins = [model.jnt_qposadr[model.joint(f"{side}-shin").id] for side in ("left", "right")]
+    controller = HopWorld(HopOptions(controller=config)).controller(nsim=1)
+    qpos, qvel = world.initial_qpos.copy(), world.initial_qvel.copy()
+    qpos[shins] = 0.0
+    world.reset_controller(controller, [0], qpos[None], qvel[None],
+                           [world.schedule((0.0, 0.0, 0.0))], [0])  # fmt: skip
+    qvel[2] = 0.5  # rising: liftoff once the stance is old enough
+    for k in range(1, 100):
+        qpos[2] = world.initial_qpos[2] + 0.5 * k * DT  # ends 5 cm up
+        controller.observe(qpos[None], qvel[None])
+    qvel[2] = -0.5
+    qpos[shins[0]] = -0.02
+    return controller, qpos, qvel
+
+
+def test_a_compressed_spring_with_the_soles_high_above_the_ground_is_no_landing() -> None:
     outcomes = {}
     for name, config in (("default", {}), ("paper", PAPER_PHASE_DETECTION)):
-        controller = HopWorld(HopOptions(controller=config)).controller(nsim=1)
-        qpos, qvel = world.initial_qpos.copy(), world.initial_qvel.copy()
-        qpos[shins] = 0.0
-        world.reset_controller(controller, [0], qpos[None], qvel[None],
-                               [world.schedule((0.0, 0.0, 0.0))], [0])  # fmt: skip
-        qvel[2] = 0.5  # rising: liftoff once the stance is old enough
-        for k in range(1, 100):
-            qpos[2] = world.initial_qpos[2] + 0.5 * k * DT  # ends 5 cm up
-            controller.observe(qpos[None], qvel[None])
-        qvel[2] = -0.5
-        qpos[shins[0]] = -0.02  # the left spring compressed by 20 mrad, 5 cm up
+        controller, qpos, qvel = _in_flight_5_cm_up(config)
         report = controller.observe(qpos[None], qvel[None])
         outcomes[name] = bool(report["flight"][0]), int(report["touchdowns"][0])
     assert outcomes == {"default": (True, 0), "paper": (False, 1)}, outcomes
+
+
+def test_a_spring_that_stays_compressed_high_above_the_ground_lands_on_a_step_up() -> None:
+    controller, qpos, qvel = _in_flight_5_cm_up({})
+    steps = round(DEFAULT_CONFIG["sustained_time"] / DT)
+    flight = [bool(controller.observe(qpos[None], qvel[None])["flight"][0])
+              for _ in range(steps + 1)]  # fmt: skip
+    assert flight == [True] * (steps - 1) + [False, False]
+    never, qpos, qvel = _in_flight_5_cm_up({"sustained_time": 10.0})
+    assert all(never.observe(qpos[None], qvel[None])["flight"][0] for _ in range(2 * steps))
 
 
 def test_sole_corners_are_the_bottom_corners_of_the_foot_box() -> None:

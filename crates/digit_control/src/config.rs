@@ -107,9 +107,25 @@ pub struct ControllerConfig {
     /// for its spring to mark a touchdown. 1.5 cm: 1, 1.5 and 2 cm gave
     /// the same phases in the warm start's episodes, 3 cm let a swinging
     /// foot touch down at 0.1 and 0.3 m/s (springs swinging in flight
-    /// compress by up to 80 mrad, as much as in a landing). It is also the
-    /// largest step up (or slope rise per hop) a landing is recognised on.
+    /// compress by up to 80 mrad, as much as in a landing). A landing
+    /// higher than this above the last (a step up) is recognised by
+    /// `sustained_time`.
     pub touchdown_clearance: f64,
+    /// Under `shin_spring_near_ground`, a spring compressed past
+    /// `sustained_deflection` (rad) for `sustained_time` (s) in flight
+    /// marks a landing wherever its sole is: on ground higher than the
+    /// last touchdown's (a step up), which the clearance test cannot see.
+    /// Without it a landing on a step more than `touchdown_clearance` high
+    /// stayed a flight until the robot fell. 10 mrad for 30 ms: in the
+    /// 15 s episodes at 0, 0.1, 0.2 and 0.3 m/s on flat ground of the warm
+    /// start, both baselines and the trained policy, no spring stayed
+    /// past 10 mrad longer than 24 ms with no foot touching (the warm
+    /// start falling at 0.3 m/s; 13 ms for the trained policy, 9 ms for
+    /// the baselines), and their phases there are the same with and
+    /// without it; a landing compresses the baselines' springs by a
+    /// median 12–17 mrad 10 ms after contact, MELP's by 33–40 mrad.
+    pub sustained_deflection: f64,
+    pub sustained_time: f64,
     /// Shin-spring compression (rad) below which both legs count as
     /// unloaded, which a liftoff needs (10 mrad, the touchdown threshold
     /// it shared before). A lower threshold calls liftoff nearer the soles'
@@ -117,7 +133,11 @@ pub struct ControllerConfig {
     /// in the air (`melp.digit.contacts.agreement_table`, 15 s at 0, 0.1,
     /// 0.2, 0.3 m/s): Raibert's agreement rises from 0.957–0.962 to
     /// 0.963–0.975 at 1.5 mrad but it falls at 0.3 m/s at 1 mrad; SLIP
-    /// tracking stops hopping in place within 7.1 s at 3 mrad.
+    /// tracking stops hopping in place within 7.1 s at 3 mrad. Nor does
+    /// waiting for both soles to clear the ground (1–6 mm above it) help:
+    /// the flight controller's retraction is what lifts the feet, and
+    /// without it Raibert falls within 1.8–5.7 s and SLIP tracking stops
+    /// hopping.
     pub liftoff_deflection: f64,
     /// The point whose SLIP hop is planned and tracked ([`SlipOrigin`];
     /// the paper's: `base`). `centre_of_mass` takes the layout's
@@ -168,6 +188,8 @@ impl Default for ControllerConfig {
             touchdown_rule: TouchdownRule::ShinSpringNearGround,
             touchdown_deflection: 0.002,
             touchdown_clearance: 0.015,
+            sustained_deflection: 0.01,
+            sustained_time: 0.03,
             liftoff_deflection: 0.01,
             slip_origin: SlipOrigin::Base,
             min_phase_time: 0.05,
@@ -228,6 +250,8 @@ impl ControllerConfig {
         for (name, v) in [
             ("touchdown_deflection", self.touchdown_deflection),
             ("touchdown_clearance", self.touchdown_clearance),
+            ("sustained_deflection", self.sustained_deflection),
+            ("sustained_time", self.sustained_time),
             ("liftoff_deflection", self.liftoff_deflection),
             ("min_phase_time", self.min_phase_time),
             ("max_tilt", self.max_tilt),

@@ -4,10 +4,13 @@
 //! `touchdown_deflection` and, by default, that leg's sole is near the
 //! ground: its lowest corner (from the leg's kinematics) less than
 //! `touchdown_clearance` above the ground height found at the last
-//! touchdown. The spring alone cannot tell a landing from a swing: a leg
-//! swinging in flight flexes it as much as a landing does, and the
-//! warm start at 0.2 m/s touched down in mid-air 7 times in 11 on the
-//! spring alone (`python -m melp.digit.contacts --paper`). Liftoff when the hop's point ([`crate::reference::SlipOrigin`])
+//! touchdown, or its spring has stayed compressed past
+//! `sustained_deflection` for `sustained_time` in this flight (a landing on
+//! ground higher than the last, a step up). The spring alone cannot tell a
+//! landing from a swing: a leg swinging in flight flexes it as much as a
+//! landing does, and the warm start at 0.2 m/s touched down in mid-air 7
+//! times in 11 on the spring alone (`python -m melp.digit.contacts
+//! --paper`). Liftoff when the hop's point ([`crate::reference::SlipOrigin`])
 //! is back at its touchdown height, rising, and both shin springs are
 //! unloaded (below `liftoff_deflection`): the paper's test, which also
 //! keeps a short skip of the feet late in a stance inside that stance
@@ -98,12 +101,21 @@ fn shin_compressions(layout: &RobotLayout, sim: &Simulation) -> [f64; 2] {
     std::array::from_fn(|leg| -LEG_SIGN[leg] * sim.qpos[layout.legs[leg].qpos[SHIN]])
 }
 
-/// Whether a leg with this spring `compression` (rad) and its sole's
-/// lowest corner `clearance` (m) above the ground has landed.
-fn landed(config: &ControllerConfig, compression: f64, clearance: f64) -> bool {
+/// Whether a leg with this spring `compression` (rad), its sole's lowest
+/// corner `clearance` (m) above the ground and its spring compressed past
+/// `sustained_deflection` for `compressed_for` (s) has landed.
+fn landed(
+    config: &ControllerConfig,
+    compression: f64,
+    clearance: f64,
+    compressed_for: f64,
+) -> bool {
     let near_ground = match config.touchdown_rule {
         TouchdownRule::ShinSpring => true,
-        TouchdownRule::ShinSpringNearGround => clearance < config.touchdown_clearance,
+        TouchdownRule::ShinSpringNearGround => {
+            clearance < config.touchdown_clearance
+                || compressed_for + 0.5 * config.control_dt >= config.sustained_time
+        }
     };
     compression > config.touchdown_deflection && near_ground
 }
@@ -117,6 +129,16 @@ pub(crate) fn update(
     base: &Base,
 ) {
     let in_phase = sim.time - sim.phase_start;
+    if sim.phase == Phase::Flight {
+        let compression = shin_compressions(layout, sim);
+        for (time, c) in sim.compressed_for.iter_mut().zip(compression) {
+            *time = if c > config.sustained_deflection {
+                *time + config.control_dt
+            } else {
+                0.0
+            };
+        }
+    }
     if in_phase < config.min_phase_time {
         return;
     }
@@ -131,6 +153,7 @@ pub(crate) fn update(
                 sim.phase = Phase::Flight;
                 sim.phase_start = sim.time;
                 sim.stance_duration = in_phase;
+                sim.compressed_for = [0.0; 2];
                 let feet = sim.feet_world(legs, layout, base);
                 for (leg, foot) in feet.iter().enumerate() {
                     let d: [f64; 3] = std::array::from_fn(|i| foot[i] - base.position[i]);
@@ -141,7 +164,15 @@ pub(crate) fn update(
         Phase::Flight => {
             let compression = shin_compressions(layout, sim);
             let soles = sim.sole_heights(legs, layout, base);
-            if (0..2).any(|leg| landed(config, compression[leg], soles[leg] - sim.ground_height)) {
+            let clearance = |leg: usize| soles[leg] - sim.ground_height;
+            if (0..2).any(|leg| {
+                landed(
+                    config,
+                    compression[leg],
+                    clearance(leg),
+                    sim.compressed_for[leg],
+                )
+            }) {
                 let (feet, ground) = (sim.feet_world(legs, layout, base), soles[0].min(soles[1]));
                 touchdown(config, layout, sim, base, &feet, ground, false);
             }
@@ -217,6 +248,26 @@ mod tests {
     }
 
     #[test]
+    fn a_landing_on_a_step_up_is_a_touchdown_once_its_spring_stays_compressed() {
+        let mut c = controller(1);
+        let (q0, v0) = standing();
+        start(&mut c, &[&q0], &[&v0], &[Command::default()]);
+        let (q, v) = rising();
+        steps_until_change(&mut c, &q, &v, Phase::Stance, 200).unwrap();
+        for _ in 0..MIN_STEPS {
+            assert_eq!(observe1(&mut c, &q, &v).phase, Phase::Flight);
+        }
+        // The soles 5 cm above the ground of the last touchdown, the right
+        // spring compressed: a landing once it has stayed so 30 ms.
+        let (mut on_step, v) = rising();
+        on_step[2] += 0.02;
+        on_step[RIGHT_QPOS + SHIN] = 0.02;
+        let step = steps_until_change(&mut c, &on_step, &v, Phase::Flight, 200);
+        let sustained_steps = (ControllerConfig::default().sustained_time / 1e-3).round() as usize;
+        assert_eq!(step, Some(sustained_steps));
+    }
+
+    #[test]
     fn touchdown_after_flight_closes_the_hop_and_plans_the_next() {
         let mut c = controller(1);
         let (q0, v0) = standing();
@@ -279,31 +330,47 @@ mod touchdown_tests {
     fn a_compressed_spring_high_above_the_ground_is_a_swing_not_a_landing() {
         let c = config(TouchdownRule::ShinSpringNearGround);
         let compressed = 10.0 * c.touchdown_deflection;
-        assert!(!landed(&c, compressed, 0.05), "5 cm up");
-        assert!(!landed(&c, compressed, c.touchdown_clearance + 1e-6));
-        assert!(landed(&c, compressed, c.touchdown_clearance - 1e-6));
+        assert!(!landed(&c, compressed, 0.05, 0.0), "5 cm up");
+        assert!(!landed(&c, compressed, c.touchdown_clearance + 1e-6, 0.0));
+        assert!(landed(&c, compressed, c.touchdown_clearance - 1e-6, 0.0));
         assert!(
-            landed(&c, compressed, -0.001),
+            landed(&c, compressed, -0.001, 0.0),
             "sole pressed into the ground"
+        );
+    }
+
+    #[test]
+    fn a_spring_compressed_long_enough_lands_above_the_ground_a_step_up() {
+        let c = config(TouchdownRule::ShinSpringNearGround);
+        let compressed = 10.0 * c.touchdown_deflection;
+        let short = c.sustained_time - 2.0 * c.control_dt;
+        assert!(!landed(&c, compressed, 0.05, short), "a swing's flex");
+        assert!(landed(&c, compressed, 0.05, c.sustained_time), "5 cm up");
+        assert!(
+            !landed(&c, 0.5 * c.touchdown_deflection, 0.05, c.sustained_time),
+            "unloaded now"
         );
     }
 
     #[test]
     fn a_sole_on_the_ground_lands_only_once_its_spring_compresses() {
         let c = config(TouchdownRule::ShinSpringNearGround);
-        assert!(!landed(&c, 0.0, 0.0));
-        assert!(!landed(&c, 0.5 * c.touchdown_deflection, 0.0));
+        assert!(!landed(&c, 0.0, 0.0, 0.0));
+        assert!(!landed(&c, 0.5 * c.touchdown_deflection, 0.0, 0.0));
         assert!(
-            !landed(&c, -10.0 * c.touchdown_deflection, 0.0),
+            !landed(&c, -10.0 * c.touchdown_deflection, 0.0, 0.0),
             "extension"
         );
-        assert!(landed(&c, 1.5 * c.touchdown_deflection, 0.0));
+        assert!(landed(&c, 1.5 * c.touchdown_deflection, 0.0, 0.0));
     }
 
     #[test]
     fn the_papers_rule_takes_any_compression_for_a_landing() {
         let c = config(TouchdownRule::ShinSpring);
-        assert!(landed(&c, 1.5 * c.touchdown_deflection, 0.5), "50 cm up");
-        assert!(!landed(&c, 0.5 * c.touchdown_deflection, 0.0));
+        assert!(
+            landed(&c, 1.5 * c.touchdown_deflection, 0.5, 0.0),
+            "50 cm up"
+        );
+        assert!(!landed(&c, 0.5 * c.touchdown_deflection, 0.0, 0.0));
     }
 }

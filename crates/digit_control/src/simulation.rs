@@ -49,6 +49,9 @@ pub(crate) struct Simulation {
     pub(crate) stance_duration: f64,
     /// Foot x relative to the base (heading frame) at liftoff, per leg.
     pub(crate) liftoff_foot_x: [f64; 2],
+    /// How long (s) each shin spring has been compressed past
+    /// `sustained_deflection` in this flight.
+    pub(crate) compressed_for: [f64; 2],
     /// The last action (the stiffness is read from it at touchdown).
     pub(crate) action: [f64; N_ACT],
     pub(crate) observation: [f64; N_OBS],
@@ -86,6 +89,7 @@ impl Simulation {
             hop_velocity: 0.0,
             stance_duration: 0.0,
             liftoff_foot_x: [0.0; 2],
+            compressed_for: [0.0; 2],
             action: [0.0; N_ACT],
             observation: [0.0; N_OBS],
             ik_guess: [[0.0; 4]; 2],
