@@ -21,7 +21,12 @@ import numpy as np
 import pytest
 
 from melp.digit import FOOT_BODIES, load_model, standing_state
-from melp.digit.contacts import FootContacts, SoleForces, phase_agreement
+from melp.digit.contacts import (
+    FootContacts,
+    SoleForces,
+    longest_airborne_compression,
+    phase_agreement,
+)
 from melp.digit.controller import DEFAULT_CONFIG, PAPER_PHASE_DETECTION
 from melp.hopping import HopOptions, HopWorld
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
@@ -269,6 +274,19 @@ def test_a_controller_in_step_with_the_contacts_agrees_fully() -> None:
     assert result.agreement == 1.0 and result.false_touchdowns == 0
     assert result.touchdowns == 2 and np.array_equal(result.delays_s, [0.0, 0.0])
     assert result.stance_airborne == 0.0 and result.flight_touching == 0.0
+
+
+def test_the_longest_airborne_compression_counts_only_steps_in_the_air() -> None:
+    touching = _synthetic("1" * 10 + "0" * 20 + "1" * 10)
+    compression = np.zeros((40, 2))
+    compression[5:18, 0] = 0.02  # 8 steps in the air, from a stance
+    compression[20:26, 1] = 0.02  # 6 steps in the air
+    compression[26:29, 1] = 0.005  # below the threshold
+    compression[32:40, 1] = 0.05  # on the ground
+    assert longest_airborne_compression(compression, touching, 0.01) == 8
+    assert longest_airborne_compression(compression, np.stack([touching] * 2, axis=1), 0.01) == 8
+    assert longest_airborne_compression(compression, touching, 0.004) == 9
+    assert longest_airborne_compression(np.zeros((40, 2)), touching, 0.01) == 0
 
 
 def test_late_and_mid_air_touchdowns_are_measured_as_such() -> None:

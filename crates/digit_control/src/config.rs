@@ -118,12 +118,11 @@ pub struct ControllerConfig {
     /// Without it a landing on a step more than `touchdown_clearance` high
     /// stayed a flight until the robot fell. 10 mrad for 30 ms: in the
     /// 15 s episodes at 0, 0.1, 0.2 and 0.3 m/s on flat ground of the warm
-    /// start, both baselines and the trained policy, no spring stayed
-    /// past 10 mrad longer than 24 ms with no foot touching (the warm
-    /// start falling at 0.3 m/s; 13 ms for the trained policy, 9 ms for
-    /// the baselines), and their phases there are the same with and
-    /// without it; a landing compresses the baselines' springs by a
-    /// median 12–17 mrad 10 ms after contact, MELP's by 33–40 mrad.
+    /// start, both baselines and the trained policy, no spring stayed past
+    /// 10 mrad longer than 24 ms with no foot touching (the warm start
+    /// falling at 0.3 m/s; the trained policy 11–19 ms, the baselines
+    /// 6–9 ms: `python -m melp.digit.contacts`, its last column), and
+    /// their phases there are the same with and without it.
     pub sustained_deflection: f64,
     pub sustained_time: f64,
     /// Shin-spring compression (rad) below which both legs count as

@@ -32,6 +32,10 @@ Rules that matter:
   batched rollout: it tells a sole that still pushes on the ground from one
   merely grazing it. The table's ``flight-touching force`` is the median force on the
   soles over the steps the controller calls flight while a sole touches.
+* :func:`longest_airborne_compression` is the longest a shin spring stays
+  compressed with no foot on the ground (the table's last column, at the
+  controller's ``sustained_deflection``): the margin of the touchdown test that
+  recognises a landing on a step up by a compression sustained ``sustained_time``.
 
 ``python -m melp.digit.contacts [--controller initial] [--commands 0,0.1,0.2,0.3]
 [--seconds 15] [--paper]`` prints these figures for a controller (default the
@@ -228,14 +232,35 @@ def _landings(contact: np.ndarray, min_flight: int) -> np.ndarray:
     return ends[long]
 
 
+def longest_airborne_compression(compression: np.ndarray, touching: np.ndarray,
+                                 threshold: float) -> int:  # fmt: skip
+    """The longest run of steps (T,) in which a shin spring is compressed past
+    ``threshold`` (rad) while no foot touches the ground: ``compression`` is
+    (T, 2) rad, ``touching`` (T,) or (T, 2) bool. A landing on a step up is
+    recognised by a compression sustained longer than any such run
+    (``sustained_deflection`` for ``sustained_time`` of the controller)."""
+    contact = touching.any(axis=1) if touching.ndim == 2 else touching
+    longest = 0
+    for leg in range(compression.shape[1]):
+        flags = np.r_[False, (compression[:, leg] > threshold) & ~contact, False].astype(np.int8)
+        edges = np.flatnonzero(np.diff(flags))
+        if edges.size:
+            longest = max(longest, int(np.max(edges[1::2] - edges[::2])))
+    return longest
+
+
 def agreement_table(commands: list[float], seconds: float, controller: str = "initial",
                     config: dict | None = None) -> str:  # fmt: skip
     """A Markdown table of :func:`phase_agreement` for ``controller`` (a name or
     policy file of :func:`melp.eval.controllers.resolve_controller`) at each
     heading velocity (m/s), one batched rollout of ``seconds``, with the
-    controller options ``config``."""
+    controller options ``config``; its last column is
+    :func:`longest_airborne_compression` at the ``sustained_deflection``."""
+    from melp._core import MIRROR_HINGE_SIGN
     from melp.eval.controllers import resolve_controller
     from melp.rollout import BatchRollout
+
+    from .controller import DEFAULT_CONFIG
 
     chosen = resolve_controller(controller)
     n = len(commands)
@@ -245,10 +270,14 @@ def agreement_table(commands: list[float], seconds: float, controller: str = "in
     result = rollout.run(**chosen.run_arguments(n), commands=[(v, 0.0, 0.0) for v in commands],
                          log=True, on_step=forces)  # fmt: skip
     dt, sole_forces = rollout.world.control_dt, forces.log().sum(axis=2)
+    model = rollout.world.model
+    shins = [model.joint(f"{side}-shin").qposadr[0] for side in SIDES]
+    sign = np.array([1.0, MIRROR_HINGE_SIGN])  # loading is negative in the left leg
+    threshold = {**DEFAULT_CONFIG, **(config or {})}["sustained_deflection"]
     rows = ["| command (m/s) | agreement | false touchdowns | touchdowns | median delay (ms) "
             "| stance airborne | flight touching | flight-touching force (N, median) "
-            "| survived (s) | mean x velocity (m/s) |",
-            "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+            "| survived (s) | mean x velocity (m/s) | longest airborne compression (ms) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for b, command in enumerate(commands):
         length = int(result.lengths[b])
         flight = result.logs["flight"][:length, b]
@@ -256,10 +285,13 @@ def agreement_table(commands: list[float], seconds: float, controller: str = "in
         r = phase_agreement(flight, touching, dt)
         loaded = sole_forces[:length, b][flight & touching.any(axis=1)]
         x = result.logs["base_position"][:length, b, 0]
+        compression = -sign * result.logs["qpos"][:length, b][:, shins]
+        airborne = longest_airborne_compression(compression, touching, threshold) * dt
         rows.append(f"| {command:.2f} | {r.agreement:.3f} | {r.false_touchdowns} | {r.touchdowns} "
                     f"| {1e3 * r.median_delay_s:.1f} | {r.stance_airborne:.3f} "
                     f"| {r.flight_touching:.3f} | {np.median(loaded) if loaded.size else 0.0:.0f} "
-                    f"| {length * dt:.2f} | {(x[-1] - x[0]) / (length * dt):+.3f} |")  # fmt: skip
+                    f"| {length * dt:.2f} | {(x[-1] - x[0]) / (length * dt):+.3f} "
+                    f"| {1e3 * airborne:.0f} |")  # fmt: skip
     return "\n".join(rows)
 
 
