@@ -132,11 +132,13 @@ pub struct ControllerConfig {
     /// in the air (`melp.digit.contacts.agreement_table`, 15 s at 0, 0.1,
     /// 0.2, 0.3 m/s): Raibert's agreement rises from 0.957–0.962 to
     /// 0.963–0.975 at 1.5 mrad but it falls at 0.3 m/s at 1 mrad; SLIP
-    /// tracking stops hopping in place within 7.1 s at 3 mrad. Nor does
-    /// waiting for both soles to clear the ground (1–6 mm above it) help:
-    /// the flight controller's retraction is what lifts the feet, and
-    /// without it Raibert falls within 1.8–5.7 s and SLIP tracking stops
-    /// hopping.
+    /// tracking stops hopping in place within 7.1 s at 3 mrad (the trained
+    /// policy, at 1.5 mrad: 0.936 / 0.952 / 0.966 at 0 / 0.1 / 0.2 m/s,
+    /// from 0.932 / 0.946 / 0.960, still falling at 0.3 m/s). Nor does
+    /// waiting for both soles to clear the ground help (a liftoff test
+    /// tried and dropped: 1, 3 or 6 mm above it): the flight controller's
+    /// retraction is what lifts the feet: Raibert then fell in every 15 s
+    /// episode, SLIP tracking fell or stood still in most.
     pub liftoff_deflection: f64,
     /// The point whose SLIP hop is planned and tracked ([`SlipOrigin`];
     /// the paper's: `base`). `centre_of_mass` takes the layout's
