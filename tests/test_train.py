@@ -310,6 +310,21 @@ def test_ctrl_c_keeps_the_checkpoint_and_the_run_resumes_to_the_same_bytes(tmp_p
     assert (out / "policy.json").read_bytes() == (reference_run / "policy.json").read_bytes()
 
 
+def test_snapshots_keep_the_policy_of_every_nth_iteration(tmp_path, reference_run):
+    out = tmp_path / "run"
+    two = [*TINY[:1], "2", *TINY[2:], "--snapshot-every", "2"]  # 2 iterations
+    assert cli("--out", str(out), *two).returncode == 0
+    snapshots = out / "snapshots"
+    assert sorted(p.name for p in snapshots.iterdir()) == ["iteration-0000.json",
+                                                           "iteration-0002.json"]  # fmt: skip
+    policy = (out / "policy.json").read_bytes()
+    assert (snapshots / "iteration-0002.json").read_bytes() == policy
+    assert main(["--resume", str(out), "--iterations", "3", "--snapshot-every", "3"]) == 0
+    reference = (reference_run / "policy.json").read_bytes()
+    assert (snapshots / "iteration-0003.json").read_bytes() == reference
+    assert not (reference_run / "snapshots").exists(), "none by default"
+
+
 def test_resume_can_extend_a_finished_run(tmp_path, reference_run):
     out = tmp_path / "run"
     assert cli("--out", str(out), *TINY[:1], "2", *TINY[2:]).returncode == 0  # 2 iterations

@@ -22,6 +22,7 @@ OVERRIDES = {
     "seed": int, "iterations": int, "directions": int, "top": int, "step_size": float,
     "noise": float, "episode_seconds": float, "threads": int, "mask": str,
     "eval_episodes": int, "version": str, "backend": str, "address": str, "workers": int,
+    "snapshot_every": int,
 }  # fmt: skip
 
 
@@ -79,7 +80,8 @@ def main(argv: list[str] | None = None) -> int:
                 given += [f"--{k.replace('_', '-')}" for k in fixed]
                 raise ValueError(
                     "--resume continues a run with its own config; only --iterations, "
-                    "--threads, --backend, --address, --workers and --no-tensorboard "
+                    "--threads, --backend, --address, --workers, --snapshot-every and "
+                    "--no-tensorboard "
                     f"may be given, not {given}"
                 )
             trainer = Trainer.resume(args.resume, [command], **overrides)

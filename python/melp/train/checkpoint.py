@@ -56,8 +56,8 @@ from melp.train.config import TrainConfig
 
 FORMAT, FORMAT_VERSION = "melp-train-checkpoint", 1
 CONFIG, COMMAND, CHECKPOINT = "config.toml", "command.txt", "checkpoint.json"
-POLICY, BEST_POLICY, PROGRESS, TENSORBOARD = (
-    "policy.json", "best_policy.json", "progress.csv", "tensorboard"
+POLICY, BEST_POLICY, PROGRESS, TENSORBOARD, SNAPSHOTS = (
+    "policy.json", "best_policy.json", "progress.csv", "tensorboard", "snapshots"
 )  # fmt: skip
 DIE_IN_CHECKPOINT = "MELP_TRAIN_DIE_IN_CHECKPOINT"
 

@@ -53,6 +53,7 @@ class TrainConfig:
     backend: str
     address: str
     workers: int
+    snapshot_every: int
     directions: int
     top: int
     step_size: float
@@ -97,6 +98,7 @@ class TrainConfig:
         need(self.threads >= 0, "threads", ">= 0 (0: one per core)")
         need(self.backend in BACKENDS, "backend", f"one of {BACKENDS}")
         need(self.workers >= 0, "workers", ">= 0 (0: one per CPU of the cluster)")
+        need(self.snapshot_every >= 0, "snapshot_every", ">= 0 (0: no snapshots)")
         need(self.directions >= 1, "directions", ">= 1")
         need(0 <= self.top <= self.directions, "top", f"in [0, directions = {self.directions}]")
         need(self.step_size > 0, "step_size", "> 0")

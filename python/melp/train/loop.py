@@ -60,6 +60,7 @@ from melp.train.checkpoint import (
     CONFIG,
     POLICY,
     PROGRESS,
+    SNAPSHOTS,
     TENSORBOARD,
     Checkpoint,
     RunDirectory,
@@ -91,7 +92,8 @@ PROGRESS_COLUMNS = (
                           #   checkpoint's writes count in the split printed at the end
     "sim_seconds_total",  # simulated seconds of every rollout of the run so far
 )  # fmt: skip
-RESUMABLE = ("iterations", "threads", "tensorboard", "backend", "address", "workers")
+RESUMABLE = ("iterations", "threads", "tensorboard", "backend", "address", "workers",
+             "snapshot_every")  # fmt: skip
 """Config keys a resumed run may change."""
 DIE_AFTER_ROLLOUT = "MELP_TRAIN_DIE_AFTER_ROLLOUT"
 """Test hook: the process kills itself (SIGKILL) after the rollout of this iteration."""
@@ -240,7 +242,12 @@ class Trainer:
         write_atomic(path, "\n".join(kept) + "\n")
 
     def _write_policies(self) -> None:
-        policy_of(self.checkpoint).save(self.run / POLICY)
+        policy = policy_of(self.checkpoint)
+        policy.save(self.run / POLICY)
+        every, iteration = self.config.snapshot_every, self.checkpoint.iteration
+        if every and iteration % every == 0:
+            (self.run / SNAPSHOTS).mkdir(exist_ok=True)
+            policy.save(self.run / SNAPSHOTS / f"iteration-{iteration:04d}.json")
         if self.checkpoint.best_policy is not None:
             best = SparseLinearPolicy.from_json(self.checkpoint.best_policy)
             best.save(self.run / BEST_POLICY)
