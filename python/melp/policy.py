@@ -37,14 +37,16 @@ figures) and falls within a few seconds at 0.2 m/s: a starting point for ARS,
 as the paper's "sub-optimal policy that is able to hop for a step or two"."""
 
 DIGIT_TRAINED = Path(__file__).with_name("policies") / "digit_trained.json"
-"""The shipped policy of the project's ARS runs: stage 3's best of its first 30
-iterations (``training/digit-trained-stage3``, kept there as
-``iteration-29.json``, with the run's command, configuration, code version,
-learning curve and resumable checkpoint), trained from stage 1's best of
-iteration 40 (``training/digit-trained``, itself from :data:`DIGIT_WARM_START`,
-with the ``physical`` mask). In ``python -m melp.eval`` it hops perpetually to
-0.25 m/s, with a third less drift and a quarter less heading-tracking error
-than stage 1's, and tracks ±0.05 m/s sideways, but it is still short of the paper's trained policy
+"""The shipped policy of the project's ARS runs: stage 4's iteration 20
+(``training/digit-trained-stage4``, kept there as ``iteration-20.json``, with
+the run's command, configuration, code version, learning curve, snapshots and
+resumable checkpoint), trained from stage 3's iteration 29 (shipped before it;
+``training/digit-trained-stage3``, itself from stage 1 and
+:data:`DIGIT_WARM_START`, with the ``physical`` mask) with a stronger pitch term
+in the reward, and chosen among the run's snapshots on Table I. In ``python -m
+melp.eval --quick --seeds 3`` it hops perpetually to 0.2 m/s (stage 3's: 0.15),
+climbs a 14° slope (9°), drifts 0.042 m/s at a zero command (0.089) and tracks
+±0.05 m/s sideways, but it is still short of the paper's trained policy
 (``training/README.md`` says what limits it)."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]

@@ -120,7 +120,7 @@ pub struct ControllerConfig {
     /// 15 s episodes at 0, 0.1, 0.2 and 0.3 m/s on flat ground of the warm
     /// start, both baselines and the trained policy, no spring stayed past
     /// 10 mrad longer than 24 ms with no foot touching (the warm start
-    /// falling at 0.3 m/s; the trained policy 11–19 ms, the baselines
+    /// falling at 0.3 m/s; the trained policy 9–19 ms, the baselines
     /// 6–9 ms: `python -m melp.digit.contacts`, its last column), and
     /// their phases there are the same with and without it.
     pub sustained_deflection: f64,
@@ -132,8 +132,9 @@ pub struct ControllerConfig {
     /// in the air (`melp.digit.contacts.agreement_table`, 15 s at 0, 0.1,
     /// 0.2, 0.3 m/s): Raibert's agreement rises from 0.957–0.962 to
     /// 0.963–0.975 at 1.5 mrad but it falls at 0.3 m/s at 1 mrad; SLIP
-    /// tracking stops hopping in place within 7.1 s at 3 mrad (the trained
-    /// policy, at 1.5 mrad: 0.936 / 0.952 / 0.966 at 0 / 0.1 / 0.2 m/s,
+    /// tracking stops hopping in place within 7.1 s at 3 mrad (stage 3's
+    /// trained policy, `training/digit-trained-stage3/iteration-29.json`, at
+    /// 1.5 mrad: 0.936 / 0.952 / 0.966 at 0 / 0.1 / 0.2 m/s,
     /// from 0.932 / 0.946 / 0.960, still falling at 0.3 m/s). Nor does
     /// waiting for both soles to clear the ground help (a liftoff test
     /// tried and dropped: 1, 3 or 6 mm above it): the flight controller's
