@@ -129,9 +129,9 @@ pub(crate) fn update(
     base: &Base,
 ) {
     let in_phase = sim.time - sim.phase_start;
+    let compression = shin_compressions(layout, sim);
     if sim.phase == Phase::Flight {
-        let compression = shin_compressions(layout, sim);
-        for (time, c) in sim.compressed_for.iter_mut().zip(compression) {
+        for (time, &c) in sim.compressed_for.iter_mut().zip(&compression) {
             *time = if c > config.sustained_deflection {
                 *time + config.control_dt
             } else {
@@ -146,9 +146,7 @@ pub(crate) fn update(
         Phase::Stance => {
             let (point, velocity) = slip_point(config, layout, base);
             let height = sim.in_hop_frame(&point)[2];
-            let unloaded = shin_compressions(layout, sim)
-                .iter()
-                .all(|&c| c < config.liftoff_deflection);
+            let unloaded = compression.iter().all(|&c| c < config.liftoff_deflection);
             if height >= sim.touchdown_height && velocity[2] > 0.0 && unloaded {
                 sim.phase = Phase::Flight;
                 sim.phase_start = sim.time;
@@ -162,7 +160,6 @@ pub(crate) fn update(
             }
         }
         Phase::Flight => {
-            let compression = shin_compressions(layout, sim);
             let soles = sim.sole_heights(legs, layout, base);
             let clearance = |leg: usize| soles[leg] - sim.ground_height;
             if (0..2).any(|leg| {
