@@ -56,7 +56,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from .model import FOOT_BODIES, SIDES
+from .model import FOOT_BODIES, SIDES, SPRING_JOINTS
 
 if TYPE_CHECKING:
     from melp.rollout import BatchRollout
@@ -222,12 +222,16 @@ def phase_agreement(
     )
 
 
+def _runs(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First step and one past the last step of each run of True in ``flags`` (T,)."""
+    edges = np.diff(np.r_[False, flags, False].astype(np.int8))
+    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+
+
 def _landings(contact: np.ndarray, min_flight: int) -> np.ndarray:
     """Steps of first contact after a spell of at least ``min_flight`` steps
     without contact."""
-    padded = np.r_[False, ~contact, False].astype(np.int8)
-    starts = np.flatnonzero(np.diff(padded) == 1)
-    ends = np.flatnonzero(np.diff(padded) == -1)  # first contact after the spell
+    starts, ends = _runs(~contact)  # ends: the first contact after the spell
     long = (ends - starts >= min_flight) & (ends < len(contact))
     return ends[long]
 
@@ -242,10 +246,9 @@ def longest_airborne_compression(compression: np.ndarray, touching: np.ndarray,
     contact = touching.any(axis=1) if touching.ndim == 2 else touching
     longest = 0
     for leg in range(compression.shape[1]):
-        flags = np.r_[False, (compression[:, leg] > threshold) & ~contact, False].astype(np.int8)
-        edges = np.flatnonzero(np.diff(flags))
-        if edges.size:
-            longest = max(longest, int(np.max(edges[1::2] - edges[::2])))
+        starts, ends = _runs((compression[:, leg] > threshold) & ~contact)
+        if starts.size:
+            longest = max(longest, int(np.max(ends - starts)))
     return longest
 
 
@@ -271,7 +274,7 @@ def agreement_table(commands: list[float], seconds: float, controller: str = "in
                          log=True, on_step=forces)  # fmt: skip
     dt, sole_forces = rollout.world.control_dt, forces.log().sum(axis=2)
     model = rollout.world.model
-    shins = [model.joint(f"{side}-shin").qposadr[0] for side in SIDES]
+    shins = [model.joint(SPRING_JOINTS[side]).qposadr[0] for side in SIDES]
     sign = np.array([1.0, MIRROR_HINGE_SIGN])  # loading is negative in the left leg
     threshold = {**DEFAULT_CONFIG, **(config or {})}["sustained_deflection"]
     rows = ["| command (m/s) | agreement | false touchdowns | touchdowns | median delay (ms) "
