@@ -39,6 +39,8 @@ from melp.hopping import (
     RAMP_SPAN,
     RAMP_STEP,
     SCHEDULES,
+    TURN_ANGLE,
+    TURN_TIME,
     YAW_AMPLITUDE,
     YAW_PERIOD,
     HopOptions,
@@ -200,7 +202,8 @@ def test_every_schedule_is_accepted_and_starts_at_the_command(
 def test_schedules_follow_the_curriculum_over_fifteen_seconds(model: mujoco.MjModel) -> None:
     """The controller fed a standing robot (no physics) for 15 s: velocity_ramp
     adds 0.1 m/s every 5 s up to 0.2 m/s above the start; quasi_static_yaw moves
-    the heading yaw continuously within ±0.5 rad of its start; constant holds."""
+    the heading yaw continuously within ±0.5 rad of its start; quasi_static_turn
+    turns it steadily by 90° over 20 s; constant holds."""
     v0, yaw0 = 0.1, 0.3
     controller = make_controller(model, nsim=len(SCHEDULES))
     qpos, qvel = standing_state(model)
@@ -224,7 +227,10 @@ def test_schedules_follow_the_curriculum_over_fifteen_seconds(model: mujoco.MjMo
         np.testing.assert_allclose(command[away, 0], expected_v[away], atol=1e-12, err_msg=name)
         assert np.all(command[:, 1] == 0.0), name
         yaw = command[:, 2]
-        if turns:
+        if name == "quasi_static_turn":
+            expected = yaw0 + TURN_ANGLE * np.minimum(times / TURN_TIME, 1.0)
+            np.testing.assert_allclose(yaw, expected, atol=1e-12, err_msg=name)
+        elif turns:
             assert np.ptp(yaw) > 0.05, (name, np.ptp(yaw))
             assert np.all(np.abs(yaw - yaw0) <= YAW_AMPLITUDE + 1e-12), name
             assert np.max(np.abs(np.diff(yaw))) < 2 * YAW_AMPLITUDE * DT / YAW_PERIOD * 1.01, name

@@ -82,6 +82,19 @@ def test_baselines_resolve_to_their_law(name):
     assert controller.run_arguments(4) == {"weights": None}
 
 
+def test_a_policy_file_s_controller_options_come_with_it_under_the_caller_s(tmp_path):
+    policy = SparseLinearPolicy.load(DIGIT_WARM_START)
+    policy.set_controller_options({"hip_yaw_in_stance": "neutral", "leg_kd": [8.0, 8.0, 8.0]})
+    policy.save(tmp_path / "turning.json")
+    controller = resolve_controller(str(tmp_path / "turning.json"))
+    assert controller.world_options() == {"controller": policy.controller_options}
+    mine = controller.world_options({"max_seconds": 2.0, "controller": {"leg_kd": [9.0] * 3}})
+    recorded_and_mine = {"hip_yaw_in_stance": "neutral", "leg_kd": [9.0] * 3}
+    assert mine == {"max_seconds": 2.0, "controller": recorded_and_mine}
+    initial = resolve_controller("initial")
+    assert initial.world_options({"max_seconds": 2.0}) == {"max_seconds": 2.0}
+
+
 # --- the parts ----------------------------------------------------------------------
 
 

@@ -186,6 +186,31 @@ def test_save_load_round_trip_is_bit_exact_and_the_file_is_documented_json(case,
     assert json.loads(named.to_json()) == document
 
 
+def test_controller_options_round_trip_and_an_empty_set_is_left_out_of_the_file(tmp_path):
+    policy = SparseLinearPolicy(np.eye(2))
+    assert policy.controller_options == {}
+    assert "controller_options" not in json.loads(policy.to_json())
+    policy.set_controller_options({"hip_yaw_in_stance": "neutral", "leg_kp": [1.0, 2.0, 3.0]})
+    policy.save(tmp_path / "policy.json")
+    loaded = SparseLinearPolicy.load(tmp_path / "policy.json")
+    assert loaded == policy
+    assert loaded.controller_options == {"hip_yaw_in_stance": "neutral", "leg_kp": [1.0, 2.0, 3.0]}
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [([("a", 1)], "must be a dict"), ("neutral", "must be a dict"),
+     ({"a": float("nan")}, "must be JSON values"), ({"a": object()}, "must be JSON values"),
+     ({(1, 2): "a"}, "must be JSON values")],
+)  # fmt: skip
+def test_bad_controller_options_are_value_errors_that_change_nothing(options, match):
+    policy = SparseLinearPolicy(np.eye(2))
+    policy.set_controller_options({"kept": True})
+    with pytest.raises(ValueError, match=match):
+        policy.set_controller_options(options)
+    assert policy.controller_options == {"kept": True}
+
+
 def test_save_replaces_an_existing_file_atomically_and_leaves_no_temporary(tmp_path):
     path = tmp_path / "policy.json"
     path.write_text("not a policy, about to be replaced")

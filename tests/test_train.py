@@ -108,6 +108,7 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"timestep": 0.002}, "timestep must be 0"),
         ({"reward_weights": [100.0, 100.0, 30.0]}, "reward_weights must be four numbers"),
         ({"reward_weights": [100.0, 100.0, 30.0, 0.0]}, "reward_weights must be four numbers > 0"),
+        ({"hip_yaw_in_stance": "twist"}, "hip_yaw_in_stance must be one of"),
     ],
 )
 def test_bad_config_values_are_value_errors_naming_the_key(values, match):
@@ -200,6 +201,18 @@ def test_training_rollouts_score_with_the_configured_reward_weights():
         returns.append(rollout.run(weights, None, None, episodes).returns)
     # Only the hop-velocity kernel changed, and it is <= 1 per step: the shaped return is lower.
     assert np.all(returns[1] < returns[0]) and np.all(returns[0] - returns[1] <= 300 + 1e-9)
+
+
+def test_the_hip_yaw_option_reaches_the_rollouts_and_the_run_s_policy_files():
+    default, neutral = tiny_config(), tiny_config(hip_yaw_in_stance="neutral")
+    assert default.controller_options == {}  # the controller's default: nothing recorded
+    assert policy_of(initial_checkpoint(default)).controller_options == {}
+    assert neutral.controller_options == {"hip_yaw_in_stance": "neutral"}
+    rollout = EpisodeRollout(neutral)
+    assert rollout.world.options.controller["hip_yaw_in_stance"] == "neutral"
+    policy = policy_of(initial_checkpoint(neutral))
+    assert policy.controller_options == {"hip_yaw_in_stance": "neutral"}
+    assert SparseLinearPolicy.from_json(policy.to_json()) == policy
 
 
 # --- the loop --------------------------------------------------------------------

@@ -11,9 +11,10 @@ from melp.rollout import BatchRollout
 
 @pytest.mark.slow
 def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_and_0_2_m_per_s_with_real_flights():
-    weights = SparseLinearPolicy.load(DIGIT_TRAINED).weights
+    policy = SparseLinearPolicy.load(DIGIT_TRAINED)
+    weights = policy.weights
     commands = [(0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (0.2, 0.0, 0.0)]
-    rollout = BatchRollout(nsim=3, max_seconds=10.0)
+    rollout = BatchRollout(nsim=3, max_seconds=10.0, controller=policy.controller_options)
     result = rollout.run(np.stack([weights] * 3), commands=commands, log=True)
     assert not result.diverged.any()
     np.testing.assert_array_equal(result.lengths, rollout.world.max_steps)  # no fall

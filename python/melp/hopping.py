@@ -50,14 +50,22 @@ from melp.digit import BASE_BODY, FLOOR_GEOM, build_spec, standing_state
 from melp.digit.controller import controller_config, make_controller
 from melp.digit.terrain import TERRAINS, apply_terrain
 
-SCHEDULES = ("constant", "velocity_ramp", "quasi_static_yaw", "velocity_ramp_and_yaw")
+SCHEDULES = (
+    "constant",
+    "velocity_ramp",
+    "quasi_static_yaw",
+    "velocity_ramp_and_yaw",
+    "quasi_static_turn",
+)
 """Command schedules (the paper's training curriculum, section II.D.2):
 
 * ``constant``: the command is held;
 * ``velocity_ramp``: heading velocity +0.1 m/s every 5 s, up to 0.2 m/s above its start;
 * ``quasi_static_yaw``: heading yaw moves linearly to a new random target within
   ±0.5 rad every 5 s;
-* ``velocity_ramp_and_yaw``: both.
+* ``velocity_ramp_and_yaw``: both;
+* ``quasi_static_turn``: heading yaw turns steadily by 90° (to the left) over the
+  first 20 s, then holds (the issue's "quasi-static 0 → 90° turn").
 """
 UNSTABLE = tuple(
     int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -78,6 +86,7 @@ controller and task-space SLIP trajectory tracking (``digit_control::raibert``,
 ``digit_control::slip_tracking``; their gains are the controller options
 ``raibert`` and ``slip_tracking``)."""
 YAW_AMPLITUDE, YAW_PERIOD = 0.5, 5.0  # rad, s
+TURN_ANGLE, TURN_TIME = math.pi / 2, 20.0  # rad, s
 
 
 def _vector(
@@ -255,14 +264,17 @@ class HopWorld:
         if schedule not in SCHEDULES:
             raise ValueError(f"schedule must be one of {SCHEDULES}, got {schedule!r}")
         ramp = schedule in ("velocity_ramp", "velocity_ramp_and_yaw")
-        turn = schedule in ("quasi_static_yaw", "velocity_ramp_and_yaw")
+        wander = schedule in ("quasi_static_yaw", "velocity_ramp_and_yaw")
+        turn = schedule == "quasi_static_turn"
         return {
             "initial": {"heading_velocity": vx, "lateral_velocity": vy, "heading_yaw": yaw},
             "velocity_step": RAMP_STEP if ramp else 0.0,
             "velocity_period": RAMP_PERIOD,
             "velocity_max": vx + RAMP_SPAN,
-            "yaw_amplitude": YAW_AMPLITUDE if turn else 0.0,
+            "yaw_amplitude": YAW_AMPLITUDE if wander else 0.0,
             "yaw_period": YAW_PERIOD,
+            "yaw_turn": TURN_ANGLE if turn else 0.0,
+            "yaw_turn_time": TURN_TIME,
             "seed": int(seed) % 2**64,
         }
 

@@ -82,7 +82,7 @@ def world_options(args: argparse.Namespace) -> dict[str, Any]:
 def simulate(controller: Controller, options: dict[str, Any], command: tuple[float, ...],
              seed: int, progress: bool = True) -> dict[str, Any]:  # fmt: skip
     """One run; the rollout's logs (T, ...) of simulation 0 plus contacts and labels."""
-    rollout = BatchRollout(nsim=1, **options, **controller.world_options())
+    rollout = BatchRollout(nsim=1, **controller.world_options(options))
     ncon = rollout.batch.bind("ncon")
     contact: list[bool] = []
     next_report = [PROGRESS_EVERY]

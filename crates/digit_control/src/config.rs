@@ -49,6 +49,23 @@ pub enum Law {
     Slip,
 }
 
+/// What the hip-yaw motors aim at in stance. In flight they aim at the
+/// heading action (MELP's `hip_yaw`, eq. 12's `q_hy^d`; the baselines'
+/// heading law), which turns the legs under the torso.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HipYawInStance {
+    /// The same target as in flight. The feet on the ground then hold the
+    /// torso where it is, and the robot barely turns: the shipped trained
+    /// policy keeps its torso within 0.05 rad of its start under heading
+    /// commands of up to 0.46 rad.
+    #[default]
+    Action,
+    /// Back to 0: with the feet on the ground the torso turns toward where
+    /// the last flight aimed them, by that flight's hip yaw each hop.
+    Neutral,
+}
+
 /// The controller's constants; the paper leaves most unspecified, so
 /// these are this project's documented choices.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -77,6 +94,9 @@ pub struct ControllerConfig {
     pub leg_kd: [f64; 3],
     /// Hip-yaw PD (both phases).
     pub hip_yaw_gains: [f64; 2],
+    /// The hip-yaw target in stance ([`HipYawInStance`]; default `action`,
+    /// the target of flight).
+    pub hip_yaw_in_stance: HipYawInStance,
     /// Toe-A/B motor PD in stance (flight: passive ankles).
     pub toe_gains: [f64; 2],
     /// Arm PD (all phases).
@@ -181,6 +201,7 @@ impl Default for ControllerConfig {
             leg_kp: [300.0, 300.0, 300.0],
             leg_kd: [8.0, 8.0, 8.0],
             hip_yaw_gains: [100.0, 4.0],
+            hip_yaw_in_stance: HipYawInStance::Action,
             toe_gains: [30.0, 1.0],
             arm_gains: [100.0, 5.0],
             stiffness_scale: 1e4,

@@ -7,7 +7,7 @@
 //! held by PD.
 
 use crate::ankle::AnkleTransmission;
-use crate::config::{ControllerConfig, Law};
+use crate::config::{ControllerConfig, HipYawInStance, Law};
 use crate::frames::Base;
 use crate::kinematics::LegKinematics;
 use crate::layout::{RobotLayout, HIP_YAW, LEG_SIGN};
@@ -80,7 +80,11 @@ fn melp_torques(
         };
         let (q, qd) = sim.leg_joints(layout, leg);
         let [kp_yaw, kd_yaw] = config.hip_yaw_gains;
-        torques[1] = kp_yaw * (a[12] - q[HIP_YAW]) - kd_yaw * qd[HIP_YAW];
+        let hip_yaw = match (sim.phase, config.hip_yaw_in_stance) {
+            (Phase::Stance, HipYawInStance::Neutral) => 0.0,
+            _ => a[12],
+        };
+        torques[1] = kp_yaw * (hip_yaw - q[HIP_YAW]) - kd_yaw * qd[HIP_YAW];
         match sim.phase {
             Phase::Stance => stance::torques(config, ankle, &sp, &sv, &a, &q, &qd, torques),
             Phase::Flight => {
@@ -183,6 +187,22 @@ mod tests {
         // The right hip yaw at 0 gets the mirrored target -0.1: torque -10,
         // in its own convention +10.
         assert_ctrl(&ctrl, &[(7, 100.0 * 0.1 / 2.0)]);
+    }
+
+    #[test]
+    fn a_neutral_hip_yaw_in_stance_aims_at_zero_whatever_the_action() {
+        let config = ControllerConfig {
+            hip_yaw_in_stance: crate::config::HipYawInStance::Neutral,
+            ..ControllerConfig::default()
+        };
+        let mut c = crate::testing::controller_with(config, 1);
+        let (mut q, mut v) = standing();
+        q[LEFT_QPOS + 1] = 0.05;
+        v[6 + 1] = 0.2;
+        start(&mut c, &[&q], &[&v], &[Command::default()]);
+        let ctrl = c.act(&action(&[(12, 0.1)])).unwrap();
+        assert_ctrl(&ctrl, &[(1, (100.0 * (0.0 - 0.05) - 4.0 * 0.2) / 2.0)]);
+        assert_ctrl(&ctrl, &[(7, 0.0)]);
     }
 
     /// Sims 0 and 1 at a perturbed state and its mirror image; `lift` makes

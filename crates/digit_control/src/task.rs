@@ -41,6 +41,11 @@ pub struct CommandSchedule {
     /// (no change when `yaw_amplitude` is 0).
     pub yaw_amplitude: f64,
     pub yaw_period: f64,
+    /// Steady turn: the heading yaw moves linearly by `yaw_turn` (rad) over
+    /// the first `yaw_turn_time` seconds, then holds (no turn when
+    /// `yaw_turn` is 0). Adds to the wandering above.
+    pub yaw_turn: f64,
+    pub yaw_turn_time: f64,
     /// Seed of the yaw targets.
     pub seed: u64,
 }
@@ -69,6 +74,8 @@ impl CommandSchedule {
                 self.velocity_max,
                 self.yaw_amplitude,
                 self.yaw_period,
+                self.yaw_turn,
+                self.yaw_turn_time,
             ],
         )?;
         for (name, v) in [
@@ -83,6 +90,9 @@ impl CommandSchedule {
         }
         if self.yaw_amplitude != 0.0 {
             positive("yaw_period", self.yaw_period)?;
+        }
+        if self.yaw_turn != 0.0 {
+            positive("yaw_turn_time", self.yaw_turn_time)?;
         }
         Ok(())
     }
@@ -110,6 +120,9 @@ impl CommandSchedule {
             let w = t / self.yaw_period - segment;
             let (a, b) = (target(segment), target(segment + 1.0));
             command.heading_yaw = self.initial.heading_yaw + a + w * (b - a);
+        }
+        if self.yaw_turn != 0.0 {
+            command.heading_yaw += self.yaw_turn * (t / self.yaw_turn_time).clamp(0.0, 1.0);
         }
         command
     }
@@ -257,6 +270,33 @@ mod tests {
             );
             previous = yaw;
         }
+    }
+
+    #[test]
+    fn a_turn_moves_the_heading_yaw_linearly_then_holds() {
+        let schedule = CommandSchedule {
+            initial: Command {
+                heading_yaw: 0.1,
+                ..Command::default()
+            },
+            yaw_turn: 1.5,
+            yaw_turn_time: 20.0,
+            ..CommandSchedule::default()
+        };
+        let yaw = |t: f64| schedule.at(t).heading_yaw;
+        assert_eq!(yaw(0.0), 0.1);
+        assert!((yaw(5.0) - (0.1 + 0.375)).abs() < 1e-12);
+        assert!((yaw(20.0) - 1.6).abs() < 1e-12);
+        assert_eq!(yaw(25.0), yaw(20.0));
+        let untimed = CommandSchedule {
+            yaw_turn_time: 0.0,
+            ..schedule
+        };
+        assert!(untimed
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("yaw_turn_time"));
     }
 
     #[test]

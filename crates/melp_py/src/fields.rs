@@ -11,8 +11,8 @@ use digit_control::baseline::BalanceConfig;
 use digit_control::raibert::RaibertConfig;
 use digit_control::slip_tracking::SlipTrackingConfig;
 use digit_control::{
-    Command, CommandSchedule, ControllerConfig, EpisodeOptions, Law, LegLayout, RobotLayout,
-    SlipOrigin, TouchdownRule,
+    Command, CommandSchedule, ControllerConfig, EpisodeOptions, HipYawInStance, Law, LegLayout,
+    RobotLayout, SlipOrigin, TouchdownRule,
 };
 use pyo3::conversion::FromPyObjectOwned;
 use pyo3::exceptions::PyValueError;
@@ -152,6 +152,7 @@ trait NameOf {
 
 by_name!(TouchdownRule { "shin_spring" => ShinSpring, "shin_spring_near_ground" => ShinSpringNearGround });
 by_name!(SlipOrigin { "base" => Base, "centre_of_mass" => CentreOfMass });
+by_name!(HipYawInStance { "action" => Action, "neutral" => Neutral });
 by_name!(Law { "melp" => Melp, "raibert" => Raibert, "slip" => Slip });
 
 /// `value` as a dict whose keys are all in `known`.
@@ -219,7 +220,7 @@ macro_rules! from_dict {
 
 from_dict!(defaults ControllerConfig {
     law, control_dt, torque_scale_p, torque_scale_v, foot_scale, foot_offset, ankle_offset,
-    leg_kp, leg_kd, hip_yaw_gains, toe_gains, arm_gains, stiffness_scale, stiffness_bounds,
+    leg_kp, leg_kd, hip_yaw_gains, hip_yaw_in_stance, toe_gains, arm_gains, stiffness_scale, stiffness_bounds,
     initial_stiffness, jump_height, touchdown_rule, touchdown_deflection, touchdown_clearance,
     sustained_deflection, sustained_time, liftoff_deflection, min_phase_time, slip_origin, reference_dt, reward_weights,
     flight_reward, max_tilt, min_height, raibert, slip_tracking,
@@ -238,7 +239,8 @@ from_dict!(defaults SlipTrackingConfig {
 });
 from_dict!(defaults Command { heading_velocity, lateral_velocity, heading_yaw });
 from_dict!(defaults CommandSchedule {
-    initial, velocity_step, velocity_period, velocity_max, yaw_amplitude, yaw_period, seed,
+    initial, velocity_step, velocity_period, velocity_max, yaw_amplitude, yaw_period, yaw_turn,
+    yaw_turn_time, seed,
 });
 from_dict!(defaults EpisodeOptions { obs_noise, randomize_scales, torque_limit_scale, seed });
 from_dict!(required LegLayout { qpos, dof, motors });
@@ -275,7 +277,7 @@ to_dict!(ControllerConfig {
     leg_kd, hip_yaw_gains, toe_gains, arm_gains, stiffness_scale, stiffness_bounds,
     initial_stiffness, jump_height, touchdown_deflection, touchdown_clearance,
     sustained_deflection, sustained_time, liftoff_deflection, min_phase_time, reference_dt, reward_weights, flight_reward, max_tilt, min_height;
-    named law, touchdown_rule, slip_origin;
+    named law, hip_yaw_in_stance, touchdown_rule, slip_origin;
     nested raibert, slip_tracking,
 });
 to_dict!(BalanceConfig {

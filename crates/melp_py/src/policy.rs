@@ -4,6 +4,7 @@ use crate::convert::{floats, guard, matrix, run, threads, to_numpy, value_error,
 use numpy::PyArrayDyn;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::IntoPyDict;
 use slip_core::nalgebra::DMatrix;
 use slip_core::policy::{self as core};
 use std::path::PathBuf;
@@ -189,6 +190,41 @@ impl SparseLinearPolicy {
             let n = Some(self.0.n_observations());
             let (mean, std) = (vector("mean", mean, n)?, vector("std", std, n)?);
             self.0.set_normalization(&mean, &std).map_err(value_error)
+        })
+    }
+
+    /// The options of the controller this policy was trained with, by name
+    /// (a dict; empty: the controller's defaults).
+    #[getter]
+    fn controller_options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let json = py.import("json")?;
+        json.call_method1("loads", (self.0.controller_options_json(),))
+    }
+
+    /// Sets them from a dict of JSON values (checked by the controller that
+    /// uses them); anything else is a `ValueError` that changes nothing.
+    fn set_controller_options(&mut self, options: &Bound<'_, PyAny>) -> PyResult<()> {
+        if !options.is_instance_of::<pyo3::types::PyDict>() {
+            return Err(PyValueError::new_err(format!(
+                "controller_options must be a dict of options by name, got {:.80}",
+                options.repr()?.to_string()
+            )));
+        }
+        let json = options.py().import("json")?;
+        let text: String = json
+            .call_method(
+                "dumps",
+                (options,),
+                Some(&[("allow_nan", false)].into_py_dict(options.py())?),
+            )
+            .map_err(|e| {
+                PyValueError::new_err(format!("controller_options must be JSON values: {e}"))
+            })?
+            .extract()?;
+        guard(|| {
+            self.0
+                .set_controller_options_json(&text)
+                .map_err(value_error)
         })
     }
 

@@ -13,9 +13,13 @@
 //!  "observation_names": ["roll", ...], "action_names": ["a_hr_p", ...],
 //!  "weights": [[...], ...],  // n_actions rows of n_observations numbers
 //!  "mask": [[true, false, ...], ...],  // same shape, trainable entries
-//!  "observation_mean": [...], "observation_std": [...]}
+//!  "observation_mean": [...], "observation_std": [...],
+//!  "controller_options": {"hip_yaw_in_stance": "neutral"}}
 //! ```
 //! Numbers are written with enough digits to read back bit for bit.
+//! `controller_options` (optional, left out when empty) are the options of
+//! the controller the policy was trained with, by name: this crate only
+//! keeps them; the robot's controller reads them.
 
 use crate::error::{finite, length, MelpError, Result};
 use crate::io;
@@ -36,7 +40,11 @@ pub struct SparseLinearPolicy {
     action_names: Vec<String>,
     observation_mean: DVector<f64>,
     observation_std: DVector<f64>,
+    controller_options: ControllerOptions,
 }
+
+/// Options of the controller a policy was trained with, by name (JSON values).
+pub type ControllerOptions = serde_json::Map<String, serde_json::Value>;
 
 /// The on-disk form of a policy (see the module docs).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -49,6 +57,8 @@ pub struct PolicyFile {
     pub mask: Vec<Vec<bool>>,
     pub observation_mean: Vec<f64>,
     pub observation_std: Vec<f64>,
+    #[serde(default, skip_serializing_if = "ControllerOptions::is_empty")]
+    pub controller_options: ControllerOptions,
 }
 
 fn validate_names(name: &'static str, names: &[String]) -> Result<()> {
@@ -116,7 +126,38 @@ impl SparseLinearPolicy {
             action_names,
             observation_mean: DVector::zeros(n_obs),
             observation_std: DVector::from_element(n_obs, 1.0),
+            controller_options: ControllerOptions::new(),
         })
+    }
+
+    /// The options of the controller this policy was trained with (empty:
+    /// the controller's defaults).
+    pub fn controller_options(&self) -> &ControllerOptions {
+        &self.controller_options
+    }
+
+    pub fn set_controller_options(&mut self, options: ControllerOptions) {
+        self.controller_options = options;
+    }
+
+    /// [`Self::controller_options`] as JSON text (an object).
+    pub fn controller_options_json(&self) -> String {
+        serde_json::Value::Object(self.controller_options.clone()).to_string()
+    }
+
+    /// Sets the controller options from JSON text, which must be an object;
+    /// anything else is an error that changes nothing.
+    pub fn set_controller_options_json(&mut self, text: &str) -> Result<()> {
+        match serde_json::from_str(text) {
+            Ok(serde_json::Value::Object(options)) => {
+                self.controller_options = options;
+                Ok(())
+            }
+            _ => Err(MelpError::Invalid {
+                name: "controller_options",
+                message: format!("must be a JSON object of options by name, got {text:.80}"),
+            }),
+        }
     }
 
     pub fn n_observations(&self) -> usize {
@@ -259,6 +300,7 @@ impl SparseLinearPolicy {
                 .collect(),
             observation_mean: self.observation_mean.as_slice().to_vec(),
             observation_std: self.observation_std.as_slice().to_vec(),
+            controller_options: self.controller_options.clone(),
         }
     }
 
@@ -294,6 +336,7 @@ impl SparseLinearPolicy {
         let mask = DMatrix::from_fn(n_act, n_obs, |r, c| file.mask[r][c]);
         let mut policy = Self::new(weights, mask, file.observation_names, file.action_names)?;
         policy.set_normalization(&file.observation_mean, &file.observation_std)?;
+        policy.controller_options = file.controller_options;
         Ok(policy)
     }
 
@@ -452,6 +495,19 @@ mod tests {
             .unwrap();
         let back =
             SparseLinearPolicy::from_file(serde_json::from_str(&p.to_json()).unwrap()).unwrap();
+        assert_eq!(p, back);
+    }
+
+    #[test]
+    fn controller_options_round_trip_and_are_left_out_when_empty() {
+        let mut p = policy();
+        assert!(!p.to_json().contains("controller_options"));
+        let mut options = ControllerOptions::new();
+        options.insert("hip_yaw_in_stance".into(), "neutral".into());
+        p.set_controller_options(options.clone());
+        let back =
+            SparseLinearPolicy::from_file(serde_json::from_str(&p.to_json()).unwrap()).unwrap();
+        assert_eq!(back.controller_options(), &options);
         assert_eq!(p, back);
     }
 

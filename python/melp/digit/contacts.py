@@ -267,8 +267,9 @@ def agreement_table(commands: list[float], seconds: float, controller: str = "in
 
     chosen = resolve_controller(controller)
     n = len(commands)
-    rollout = BatchRollout(nsim=n, max_seconds=seconds, controller=config or {},
-                           **chosen.world_options())  # fmt: skip
+    rollout = BatchRollout(
+        nsim=n, **chosen.world_options({"max_seconds": seconds, "controller": config or {}})
+    )
     forces = SoleForces(rollout)
     result = rollout.run(**chosen.run_arguments(n), commands=[(v, 0.0, 0.0) for v in commands],
                          log=True, on_step=forces)  # fmt: skip

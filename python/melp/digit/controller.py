@@ -33,6 +33,12 @@ from .standing import standing_state
 
 DEFAULT_CONFIG: dict[str, Any] = _core.default_controller_config()
 """The controller's constants (SI units, rad), by name."""
+HIP_YAW_IN_STANCE = ("action", "neutral")
+"""Values of the option ``hip_yaw_in_stance``, the hip-yaw target of the MELP law in
+stance: ``action``, the policy's heading action as in flight (the default; the feet on
+the ground then hold the torso, and the robot barely turns), or ``neutral``, back to 0
+(the torso turns toward where the last flight aimed the feet). The baselines keep their
+own heading law."""
 PAPER_PHASE_DETECTION: dict[str, Any] = {
     "touchdown_rule": "shin_spring",
     "touchdown_deflection": 0.01,

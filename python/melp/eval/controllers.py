@@ -16,6 +16,9 @@ Rules that matter:
   option ``law`` selects them and ``BatchRollout.run`` takes no weights. A build
   whose :class:`melp.hopping.HopOptions` has no ``law`` option answers them with
   a ``ValueError`` saying so.
+* A policy file's ``controller_options`` (the options of the controller it was
+  trained with, e.g. ``hip_yaw_in_stance``) come with it in
+  :meth:`Controller.world_options`.
 * Every problem (unknown name, missing, corrupt or wrong-shape file) is a
   ``ValueError`` whose one-line message names the controller.
 """
@@ -23,6 +26,7 @@ Rules that matter:
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -49,9 +53,18 @@ class Controller:
     source: str = ""
     """The policy file, or the law, for the record."""
 
-    def world_options(self) -> dict[str, Any]:
-        """The world options that select this controller (none for a policy)."""
-        return {} if self.law == "melp" else {"law": self.law}
+    def world_options(self, options: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The world ``options`` with those that select this controller: a baseline's
+        ``law``, or the controller options a policy file records
+        (``SparseLinearPolicy.controller_options``), under those of
+        ``options["controller"]``, which win."""
+        options = dict(options or {})
+        if self.law != "melp":
+            options["law"] = self.law
+        recorded = {} if self.policy is None else self.policy.controller_options
+        if recorded:
+            options["controller"] = {**recorded, **options.get("controller", {})}
+        return options
 
     def run_arguments(self, nsim: int) -> dict[str, Any]:
         """``BatchRollout.run`` arguments for ``nsim`` simulations of this controller."""

@@ -57,6 +57,8 @@ TRANSFERS: dict[str, dict[str, Any]] = {
 TRACKING_SCHEDULE = "velocity_ramp"
 """Heading tracking (and the transfer rows): 0 m/s, +0.1 m/s every 5 s up to 0.2 m/s."""
 YAW_SCHEDULE = "quasi_static_yaw"
+TURN_SCHEDULE, TURN_COMMAND = "quasi_static_turn", 0.2
+"""The turn: heading yaw 0 → 90° over 20 s while hopping at 0.2 m/s (issue's target)."""
 STEP_COMMAND = 0.1
 """Heading velocity (m/s) commanded on the steps."""
 LATERAL_TRACKING_COMMAND = 0.05
@@ -263,6 +265,7 @@ def evaluate(
             for sign in (1.0, -1.0):
                 plan["lateral", sign * v, s] = trial((0.0, sign * v, 0.0), seed=s)
         plan["yaw", s] = trial(schedule=YAW_SCHEDULE, seed=s)
+        plan["turn", s] = trial((TURN_COMMAND, 0.0, 0.0), schedule=TURN_SCHEDULE, seed=s)
         for name, force in PUSHES.items():
             plan[name, s] = trial(world={"push_force": force}, seed=s)
         for name, world in TRANSFERS.items():
@@ -357,14 +360,15 @@ def evaluate(
         h = hops(records["transfer", name, s], config)
         return _rms(h.velocity[:, 0] - h.command[:, 0])
 
-    def yaw_rms(s: int) -> float | None:
-        r = records["yaw", s]
+    def yaw_rms(s: int, trial: str = "yaw") -> float | None:
+        r = records[trial, s]
         valid = valid_slice(r, config)
         return _rms(_wrap(r.command[valid, 2] - r.attitude[valid, 2]))
 
     m["heading_tracking_rms_mps"] = median(per_seed(heading_rms))
     m["lateral_tracking_rms_mps"] = median(per_seed(lateral_rms))
     m["yaw_tracking_rms_rad"] = median(per_seed(yaw_rms))
+    m["turn_tracking_rms_rad"] = median(per_seed(lambda s: yaw_rms(s, "turn")))
 
     # Transfer rows: survival and heading tracking on the velocity ramp.
     for name in TRANSFERS:
@@ -415,7 +419,8 @@ METRIC_KEYS = (
     "max_velocity_mps", "push_forward_40N_s", "push_forward_40N_perpetual",
     "push_lateral_30N_s", "push_lateral_30N_perpetual", "max_pitch_deg", "max_incline_deg",
     "max_decline_deg", "max_lateral_mps", "max_step_height_m", "heading_tracking_rms_mps",
-    "lateral_tracking_rms_mps", "yaw_tracking_rms_rad", "drift_in_place_mps", "roll_range_deg",
+    "lateral_tracking_rms_mps", "yaw_tracking_rms_rad", "turn_tracking_rms_rad",
+    "drift_in_place_mps", "roll_range_deg",
     "pitch_range_deg", "yaw_range_deg", "hop_height_m", "hop_period_s", "peak_joint_speed_rad_s",
     "peak_motor_power_w", "velocities_passed_mps",
     *(f"transfer_{n}_{k}" for n in TRANSFERS for k in ("survival_s", "perpetual",

@@ -54,6 +54,7 @@ ROWS: tuple[tuple[str, str], ...] = (
     ("heading_tracking_rms_mps", "heading velocity tracking RMS, ramp 0→0.2 (m/s)"),
     ("lateral_tracking_rms_mps", "lateral velocity tracking RMS, ±0.05 (m/s)"),
     ("yaw_tracking_rms_rad", "heading yaw tracking RMS (rad)"),
+    ("turn_tracking_rms_rad", "heading yaw RMS, 0→90° turn at 0.2 m/s (rad)"),
     ("drift_in_place_mps", "drift at a 0 m/s command (m/s)"),
     ("roll_range_deg", "torso roll range (deg)"),
     ("pitch_range_deg", "torso pitch range (deg)"),

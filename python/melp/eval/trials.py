@@ -238,7 +238,7 @@ def _run_batch(
     base_options: Mapping[str, Any],
 ) -> Iterable[TrialRecord]:
     n = len(trials)
-    options = {**base_options, **world, **controller.world_options(), "max_seconds": seconds}
+    options = controller.world_options({**base_options, **world, "max_seconds": seconds})
     rollout = BatchRollout(nsim=n, **options)
     steps = rollout.world.max_steps
     recorder = _Recorder(rollout, steps)

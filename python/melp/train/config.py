@@ -32,6 +32,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 from melp.digit.controller import DEFAULT_CONFIG as DEFAULT_CONTROLLER
+from melp.digit.controller import HIP_YAW_IN_STANCE
 from melp.digit.terrain import TERRAINS
 
 DEFAULT_CONFIG_PATH = Path(__file__).with_name("default.toml")
@@ -81,6 +82,7 @@ class TrainConfig:
     model_path: str
     timestep: float
     reward_weights: tuple[float, float, float, float]
+    hip_yaw_in_stance: str
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -129,6 +131,8 @@ class TrainConfig:
             "0 (the model's) or a divisor of the 1 ms control step",
         )
         need(all(w > 0 for w in self.reward_weights), "reward_weights", "four numbers > 0")
+        need(self.hip_yaw_in_stance in HIP_YAW_IN_STANCE, "hip_yaw_in_stance",
+             f"one of {HIP_YAW_IN_STANCE}")  # fmt: skip
         for name in ("initial_policy", "model_path"):
             path = getattr(self, name)
             need(path == "" or Path(path).is_file(), name, '"" or an existing file')
@@ -156,6 +160,14 @@ class TrainConfig:
         for key, value in self.to_dict().items():
             lines.append(f"{key} = {_toml_value(value)}")
         return "\n".join(lines) + "\n"
+
+    @property
+    def controller_options(self) -> dict[str, Any]:
+        """The controller options of this run that differ from the controller's defaults:
+        what its policy files record (``SparseLinearPolicy.controller_options``) and
+        ``melp.eval``/``melp.play`` then run them with."""
+        options = {"hip_yaw_in_stance": self.hip_yaw_in_stance}
+        return {k: v for k, v in options.items() if v != DEFAULT_CONTROLLER[k]}
 
     @property
     def top_directions(self) -> int:

@@ -111,7 +111,7 @@ class EpisodeRollout:
             randomize_scales=config.randomize_scales,
             max_seconds=config.episode_seconds,
             timestep=config.timestep or None,
-            controller={"reward_weights": list(config.reward_weights)},
+            controller={"reward_weights": list(config.reward_weights), **config.controller_options},
         )
         self.world: HopWorld = self.rollout.world
         self.nsim = self.rollout.nsim

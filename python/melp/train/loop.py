@@ -120,12 +120,14 @@ def initial_checkpoint(config: TrainConfig) -> Checkpoint:
 
 
 def policy_of(checkpoint: Checkpoint) -> SparseLinearPolicy:
-    """The current policy, in raw-observation weights, with ARS's normalization."""
+    """The current policy, in raw-observation weights, with ARS's normalization and the
+    run's controller options."""
     theta = checkpoint.ars.policy
     policy = SparseLinearPolicy(theta.weights * checkpoint.scale, theta.mask,
                                 observation_names=theta.observation_names,
                                 action_names=theta.action_names)  # fmt: skip
     policy.set_normalization(theta.observation_mean, theta.observation_std)
+    policy.set_controller_options(checkpoint.config.controller_options)
     return policy
 
 
