@@ -49,9 +49,10 @@ pub enum Law {
     Slip,
 }
 
-/// What the hip-yaw motors aim at in stance. In flight they aim at the
-/// heading action (MELP's `hip_yaw`, eq. 12's `q_hy^d`; the baselines'
-/// heading law), which turns the legs under the torso.
+/// What the MELP law's hip-yaw motors aim at in stance. In flight they aim
+/// at the policy's heading action (`hip_yaw`, the paper's `q_hy^d`), which
+/// turns the legs under the torso. The baselines keep their own heading law
+/// (the same target in both phases).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum HipYawInStance {
@@ -62,7 +63,10 @@ pub enum HipYawInStance {
     #[default]
     Action,
     /// Back to 0: with the feet on the ground the torso turns toward where
-    /// the last flight aimed them, by that flight's hip yaw each hop.
+    /// the last flight aimed them, by that flight's hip yaw each hop. With
+    /// it and the trained policy's `hip_yaw` weight on `yaw_error` set to
+    /// −1 rad/rad, the 0 → 90° turn at 0.2 m/s is tracked within 0.037 rad
+    /// RMS over 30 s (the torso lagged 0.09 rad at most).
     Neutral,
 }
 

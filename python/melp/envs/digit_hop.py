@@ -97,7 +97,7 @@ class DigitHopEnv(gym.Env):
     | torque_limit_scale | float | 1.0 | motor torque limits × this, in (0, 1] |
     | max_seconds | float | 15.0 | episode length (s), in (0, 3600] |
     | terrain_seed | int | 0 | seed of the "rough" height field |
-    | controller | dict | {} | controller constants to override (digit.controller.DEFAULT_CONFIG) |
+    | controller | dict | {} | controller constants to override (digit.controller.DEFAULT_CONFIG); a policy file's own: ``SparseLinearPolicy.controller_options`` |
     | law | str | "melp" | control law: "melp", "raibert" or "slip" (see below) |
     | render_mode | str \\| None | None | "rgb_array" (offscreen, headless), "human" (viewer) |
 
