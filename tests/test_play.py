@@ -62,6 +62,7 @@ def policy_files(tmp_path: Path) -> dict[str, Path]:
     [
         (["--controller", "nonsense"], "unknown controller 'nonsense'"),
         (["--terrain", "lava"], "unknown terrain 'lava'"),
+        (["--schedule", "spin"], "unknown schedule 'spin'"),
         (["--command", "0.1,0"], "--command must be 3 finite numbers"),
         (["--command", "a,b,c"], "--command must be 3 finite numbers"),
         (["--command", "0.1,nan,0"], "--command must be 3 finite numbers"),
@@ -85,6 +86,16 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(argv, needle, policy_fi
     err = user_error(main, [*argv, *_flags(outputs)], capsys)
     assert needle in err, err
     assert not any(p.exists() for p in outputs.values())
+
+
+def test_a_schedule_drives_the_logged_command(tmp_path):
+    log = tmp_path / "turn.npz"
+    argv = ["--controller", "raibert", "--command", "0.1,0,0", "--schedule", "quasi_static_turn",
+            "--seconds", "2", "--log", str(log)]  # fmt: skip
+    assert main(argv) == 0
+    command = np.load(log)["command"]
+    assert np.all(command[:, 0] == 0.1)
+    np.testing.assert_allclose(command[-1, 2], np.pi / 2 * 2.0 / 20.0, atol=1e-3)  # 2 s of 20
 
 
 def test_with_a_display_play_replays_the_run_in_mujocos_viewer_and_exits_cleanly(tmp_path):

@@ -23,7 +23,7 @@ Rules that matter:
   | ``qpos``, ``qvel`` | (T, nq), (T, nv) | MuJoCo's state after the step (base: world frame) |
   | ``phase`` | (T,) int8 | the controller's phase: 1 flight, 0 stance |
   | ``contact`` | (T,) bool | the simulator's: any contact (False = flight) |
-  | ``command`` | (T, 3) | held command: heading m/s, lateral m/s, heading yaw rad |
+  | ``command`` | (T, 3) | by ``--schedule``: heading m/s, lateral m/s, heading yaw rad |
   | ``observation`` | (T, 14) | the policy's observation (eq. 4) |
   | ``controller``, ``law``, ``source`` | () str | the controller as named, its law, its file |
   | ``model`` | () str | the Digit model: ``embedded`` or the XML path given |
@@ -56,7 +56,7 @@ from melp.eval.cli import OneLineParser, user_error
 from melp.eval.controllers import Controller, resolve_controller
 from melp.eval.metrics import touchdown_indices
 from melp.eval.trials import attitude_from_quaternion
-from melp.hopping import HopOptions, HopWorld
+from melp.hopping import SCHEDULES, HopOptions, HopWorld
 from melp.rollout import BatchRollout
 
 VIDEO_FPS = 30
@@ -80,7 +80,8 @@ def world_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def simulate(controller: Controller, options: dict[str, Any], command: tuple[float, ...],
-             seed: int, progress: bool = True) -> dict[str, Any]:  # fmt: skip
+             seed: int, progress: bool = True,
+             schedule: str = "constant") -> dict[str, Any]:  # fmt: skip
     """One run; the rollout's logs (T, ...) of simulation 0 plus contacts and labels."""
     rollout = BatchRollout(nsim=1, **controller.world_options(options))
     ncon = rollout.batch.bind("ncon")
@@ -97,12 +98,13 @@ def simulate(controller: Controller, options: dict[str, Any], command: tuple[flo
                   f"({time.perf_counter() - wall:.0f} s)", file=sys.stderr, flush=True)  # fmt: skip
 
     result = rollout.run(**controller.run_arguments(1), commands=[command], seeds=[seed],
-                         log=True, on_step=on_step)  # fmt: skip
+                         schedule=schedule, log=True, on_step=on_step)  # fmt: skip
     logs = {k: v[:, 0] for k, v in result.logs.items()}
     # A contact is read one substep behind the state; close enough at 0.5 ms.
     logs["contact"] = np.array(contact, dtype=bool)
     logs["fell"] = bool(result.terminated[0])
     logs["dt"] = rollout.world.control_dt
+    logs["schedule"] = schedule
     return logs
 
 
@@ -297,8 +299,10 @@ def write_plot(path: Path, logs: dict[str, Any], controller: Controller,
 
     fig, axes = plt.subplots(2, 3, figsize=(16, 8.5), constrained_layout=True)
     vx, vy, yaw = (float(v) for v in command[0])
-    title = f"{controller.name} ({controller.law}), command ({vx:g} m/s, {vy:g} m/s, " \
-            f"{yaw:g} rad), {options['terrain']}" + (", fell" if logs["fell"] else "")  # fmt: skip
+    schedule = logs.get("schedule", "constant")
+    title = f"{controller.name} ({controller.law}), command ({vx:.3g} m/s, {vy:.3g} m/s, " \
+            f"{yaw:.3g} rad)" + ("" if schedule == "constant" else f" by {schedule}") + \
+            f", {options['terrain']}" + (", fell" if logs["fell"] else "")  # fmt: skip
     fig.suptitle(title)
     for ax, axis, actual, label in ((axes[0, 0], 0, v_heading, "heading"),
                                     (axes[0, 1], 1, v_lateral, "lateral")):  # fmt: skip
@@ -401,6 +405,11 @@ def parser() -> argparse.ArgumentParser:
         default="0,0,0",
         help="VX,VY,YAW: heading m/s, lateral m/s, heading yaw rad (negative: --command=-0.1,0,0)",
     )
+    p.add_argument(
+        "--schedule",
+        default="constant",
+        help=f"how the command evolves: one of {', '.join(SCHEDULES)} (melp.hopping.SCHEDULES)",
+    )
     p.add_argument("--seconds", default="10", help="length of the run (s)")
     p.add_argument("--terrain", default="flat", help=f"one of {', '.join(TERRAINS)}")
     p.add_argument("--slope-deg", type=float, default=0.0, help="slope of --terrain slope")
@@ -442,6 +451,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--seconds must be a number, got {args.seconds!r}") from None
         if not math.isfinite(args.seconds) or args.seconds <= 0:
             raise ValueError(f"--seconds must be a positive finite number, got {args.seconds}")
+        if args.schedule not in SCHEDULES:
+            raise ValueError(f"unknown schedule {args.schedule!r}; expected one of {SCHEDULES}")
         if args.terrain not in TERRAINS:
             raise ValueError(f"unknown terrain {args.terrain!r}; expected one of {TERRAINS}")
         for name, suffix in (("video", ".mp4"), ("plot", ".png"), ("log", ".npz"),
@@ -467,7 +478,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(f"[play] {controller.name} ({controller.source}), command {command}, "
           f"{args.seconds:g} s", file=sys.stderr)  # fmt: skip
-    logs = simulate(controller, options, command, args.seed, progress=args.seconds > 3)
+    logs = simulate(controller, options, command, args.seed, progress=args.seconds > 3,
+                    schedule=args.schedule)  # fmt: skip
     print(f"[play] {'fell after' if logs['fell'] else 'hopped for'} {logs['time'][-1]:.2f} s",
           file=sys.stderr)  # fmt: skip
     if args.log is not None:

@@ -97,9 +97,13 @@ class DigitHopEnv(gym.Env):
     | torque_limit_scale | float | 1.0 | motor torque limits × this, in (0, 1] |
     | max_seconds | float | 15.0 | episode length (s), in (0, 3600] |
     | terrain_seed | int | 0 | seed of the "rough" height field |
-    | controller | dict | {} | controller constants to override (digit.controller.DEFAULT_CONFIG); a policy file's own: ``SparseLinearPolicy.controller_options`` |
+    | controller | dict | {} | controller constants to override (digit.controller.DEFAULT_CONFIG) |
     | law | str | "melp" | control law: "melp", "raibert" or "slip" (see below) |
     | render_mode | str \\| None | None | "rgb_array" (offscreen, headless), "human" (viewer) |
+
+    A policy file records the controller options it was trained with
+    (``SparseLinearPolicy.controller_options``, e.g. ``hip_yaw_in_stance``): pass
+    them as ``controller=policy.controller_options`` to run it as trained.
 
     ``law="raibert"`` (Raibert's hopping controller) or ``law="slip"`` (task-space
     SLIP trajectory tracking) runs a hand-tuned baseline of the paper's Table I
