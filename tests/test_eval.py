@@ -152,6 +152,16 @@ def test_a_tiny_evaluation_yields_every_metric_and_a_table():
     json.dumps(metrics)
 
 
+def test_a_turn_that_falls_is_not_tracked(tmp_path):
+    falling = SparseLinearPolicy.load(DIGIT_WARM_START)
+    falling.set_weights(np.zeros((14, 14)))  # no stiffness, no balance: down within a second
+    falling.save(tmp_path / "falling.json")
+    metrics = evaluate(resolve_controller(str(tmp_path / "falling.json")), TINY,
+                       progress=lambda _: None)  # fmt: skip
+    assert metrics["turn_tracking_rms_rad"] is None
+    assert metrics["push_forward_40N_perpetual"] is False  # it fell everywhere
+
+
 @pytest.mark.slow
 def test_quick_json_on_one_controller_yields_every_metric(tmp_path):
     out = tmp_path / "eval"

@@ -368,7 +368,12 @@ def evaluate(
     m["heading_tracking_rms_mps"] = median(per_seed(heading_rms))
     m["lateral_tracking_rms_mps"] = median(per_seed(lateral_rms))
     m["yaw_tracking_rms_rad"] = median(per_seed(yaw_rms))
-    m["turn_tracking_rms_rad"] = median(per_seed(lambda s: yaw_rms(s, "turn")))
+    # The turn must be hopped through: a trial that falls has not tracked it.
+    turned = [not records["turn", s].fell for s in seeds]
+    m["turn_tracking_rms_rad"] = (
+        median([yaw_rms(s, "turn") for s, ok in zip(seeds, turned, strict=True) if ok])
+        if majority(turned) else None
+    )  # fmt: skip
 
     # Transfer rows: survival and heading tracking on the velocity ramp.
     for name in TRANSFERS:
