@@ -263,8 +263,6 @@ def agreement_table(commands: list[float], seconds: float, controller: str = "in
     from melp.eval.controllers import resolve_controller
     from melp.rollout import BatchRollout
 
-    from .controller import DEFAULT_CONFIG
-
     chosen = resolve_controller(controller)
     n = len(commands)
     rollout = BatchRollout(
@@ -277,7 +275,7 @@ def agreement_table(commands: list[float], seconds: float, controller: str = "in
     model = rollout.world.model
     shins = [model.joint(SPRING_JOINTS[side]).qposadr[0] for side in SIDES]
     sign = np.array([1.0, MIRROR_HINGE_SIGN])  # loading is negative in the left leg
-    threshold = {**DEFAULT_CONFIG, **(config or {})}["sustained_deflection"]
+    threshold = rollout.world.options.controller["sustained_deflection"]  # as run
     rows = ["| command (m/s) | agreement | false touchdowns | touchdowns | median delay (ms) "
             "| stance airborne | flight touching | flight-touching force (N, median) "
             "| survived (s) | mean x velocity (m/s) | longest airborne compression (ms) |",
