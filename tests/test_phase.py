@@ -4,13 +4,16 @@ beside the soles' contact flags, and the measuring functions themselves.
 
 Figures of the shipped warm start over 15 s at 0, 0.1, 0.2, 0.3 m/s
 (``python -m melp.digit.contacts``; ``--paper`` for the paper's detection):
-false touchdowns 0, 0, 0, 0 (paper: 0, 0, 7, 0); agreement 0.906, 0.954, 0.927,
+false touchdowns 0, 0, 0, 0 (paper: 0, 0, 7, 0); agreement 0.913, 0.963, 0.927,
 0.802 (paper: 0.916, 0.942, 0.688, 0.789); median delay 5, 3, 3, 3 ms (paper:
 10, 7, 7, 7 ms); survival 15, 15, 3.3, 1.0 s either way. The agreement stays
 below 0.97 because of the gait, not the detection: the feet skip off the
 ground late in each stance (14 % of the stance steps at 0 m/s are airborne),
 while the base is still below its touchdown height. The bounds below sit a
-little outside the measured figures.
+little outside the measured figures. The controller's phase is the ``airborne``
+log (the feet off the ground once the soles rise after a liftoff); the
+baselines' (``--controller raibert``, ``slip``): agreement 0.972–0.982 and
+0.977–0.985, no false touchdown, median delay 3–4 ms.
 """
 
 from __future__ import annotations
@@ -51,7 +54,7 @@ def warm_start_episodes(commands, seconds=SECONDS, controller=None):
     )
     logs = result.logs
     return [
-        (logs["flight"][:length, b], logs["foot_contact"][:length, b], length * DT)
+        (logs["airborne"][:length, b], logs["foot_contact"][:length, b], length * DT)
         for b, length in enumerate(result.lengths)
     ]
 
@@ -77,6 +80,54 @@ def test_the_papers_spring_only_detection_touches_down_in_mid_air_at_0_2_mps() -
 
 
 SLOW_COMMANDS = (0.0, 0.1, 0.3)
+AGREEMENT_COMMANDS = (0.0, 0.1, 0.2, 0.3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("law", ["raibert", "slip"])
+def test_the_baselines_phase_agrees_with_the_contacts_at_every_command(law: str) -> None:
+    """The issue's targets, 15 s at 0–0.3 m/s: no touchdown in mid-air, one
+    within 5 ms of the first contact, 97 % of the steps in the physical phase
+    (measured: Raibert 0.972–0.982, SLIP tracking 0.977–0.985)."""
+    n = len(AGREEMENT_COMMANDS)
+    rollout = BatchRollout(nsim=n, law=law, max_seconds=SECONDS)
+    result = rollout.run(commands=[(v, 0.0, 0.0) for v in AGREEMENT_COMMANDS], log=True)
+    assert not result.terminated.any(), result.lengths
+    for b, command in enumerate(AGREEMENT_COMMANDS):
+        airborne, touching = result.logs["airborne"][:, b], result.logs["foot_contact"][:, b]
+        measured = phase_agreement(airborne, touching, DT)
+        assert measured.false_touchdowns == 0, (command, measured)
+        assert measured.median_delay_s <= 0.005, (command, measured)
+        assert measured.agreement >= 0.97, (command, measured)
+        law_phase = phase_agreement(result.logs["flight"][:, b], touching, DT)
+        assert law_phase.agreement < measured.agreement, (command, law_phase, measured)
+
+
+def test_the_airborne_estimate_changes_no_motion_and_follows_the_liftoff() -> None:
+    """``airborne`` is the law's flight less its first steps (the soles still
+    on the ground); with ``airborne_time = 0`` (the paper's) it is the law's
+    flight exactly, and the run is the same bit for bit either way."""
+    runs = {}
+    for name, options in (("default", {}), ("paper", {"airborne_time": 0.0})):
+        rollout = BatchRollout(nsim=1, law="raibert", max_seconds=2.0, controller=options)
+        runs[name] = rollout.run(commands=[(0.1, 0.0, 0.0)], log=True).logs
+    default, paper = runs["default"], runs["paper"]
+    assert np.array_equal(default["qpos"], paper["qpos"])
+    assert np.array_equal(default["flight"], paper["flight"])
+    assert np.array_equal(paper["airborne"], paper["flight"])
+    flight, airborne = default["flight"][:, 0], default["airborne"][:, 0]
+    assert not np.any(airborne & ~flight)
+    late = int(np.sum(flight & ~airborne))
+    assert 0 < late <= 20 * np.sum(np.diff(flight.astype(int)) == 1) + 20, late
+
+
+@pytest.mark.parametrize("options", [{"airborne_time": -0.01}, {"airborne_time": 2.0},
+                                     {"airborne_sole_speed": float("nan")}])  # fmt: skip
+def test_bad_airborne_options_are_refused_by_name(options) -> None:
+    from melp.digit.controller import controller_config
+
+    with pytest.raises(ValueError, match=next(iter(options))):
+        controller_config(options)
 
 
 @pytest.fixture(scope="module")
@@ -354,4 +405,5 @@ def test_the_command_line_measures_a_baseline(capsys) -> None:
     rows = capsys.readouterr().out.strip().splitlines()
     assert len(rows) == 4 and "flight touching" in rows[0] and "flight-touching force" in rows[0]
     assert [row.split("|")[1].strip() for row in rows[2:]] == ["0.00", "0.20"]
-    assert all(row.split("|")[9].strip() == "1.00" for row in rows[2:]), rows  # survived 1 s
+    assert "law-phase agreement" in rows[0]
+    assert all(row.split("|")[10].strip() == "1.00" for row in rows[2:]), rows  # survived 1 s

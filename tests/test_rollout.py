@@ -56,7 +56,7 @@ def test_results_have_one_entry_per_simulation_and_logs_on_request() -> None:
     logged = rollout.run(weights, log=True)
     shapes = {k: v.shape for k, v in logged.logs.items()}
     assert shapes == {
-        "observation": (50, 3, 14), "reward": (50, 3), "flight": (50, 3),
+        "observation": (50, 3, 14), "reward": (50, 3), "flight": (50, 3), "airborne": (50, 3),
         "base_position": (50, 3, 3), "time": (50, 3), "qpos": (50, 3, rollout.world.model.nq),
         "qvel": (50, 3, rollout.world.model.nv), "command": (50, 3, 3), "phase": (50, 3),
         "foot_contact": (50, 3, 2),

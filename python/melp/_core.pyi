@@ -357,8 +357,9 @@ class BatchController:
 
     Structured inputs are dicts (lists of dicts), converted field by field: an error
     names the option by its path. Reports are dicts of (nsim, ...) arrays: observation
-    (nsim, 14), reward, terminated, diverged, flight (bool), touchdowns, base_velocity
-    (nsim, 3), reference (nsim, 7), time, command (nsim, 3).
+    (nsim, 14), reward, terminated, diverged, flight (bool: the law's phase), airborne
+    (bool: flight with the soles known off the ground), touchdowns, base_velocity (nsim,
+    3), reference (nsim, 7), time, command (nsim, 3).
     """
 
     def __init__(

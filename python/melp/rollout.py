@@ -29,7 +29,10 @@ Rules that matter:
 * ``log=True`` returns per-step arrays (T, B, ...) of observations, actions
   are not logged (they are ``W s``), rewards, flight flags and base positions,
   and of ``time`` (s), ``qpos``, ``qvel``, ``command`` (the held command) and
-  ``phase`` (1 flight, 0 stance: the controller's phase), and ``foot_contact``
+  ``phase`` (1 flight, 0 stance: the controller's phase), ``airborne`` (the
+  phase machine's estimate that the feet are off the ground: its flight from
+  the moment the soles clear it, a few ms after the law's liftoff;
+  ``airborne_sole_speed``), and ``foot_contact``
   (T, B, 2): whether each sole touches the ground, from MuJoCo's collision
   detection at the logged state (:mod:`melp.digit.contacts`).
 * ``on_step(report, stepped)``, if given, is called after every control step
@@ -195,8 +198,8 @@ class BatchRollout:
         returns = np.zeros(n)
         lengths = np.zeros(n, dtype=np.int64)
         seen = [report["observation"]]
-        log_keys = ("observation", "reward", "flight", "base_position", "time", "qpos", "qvel",
-                    "command", "phase")  # fmt: skip
+        log_keys = ("observation", "reward", "flight", "airborne", "base_position", "time", "qpos",
+                    "qvel", "command", "phase")  # fmt: skip
         logs = {k: [] for k in log_keys} if log else None
         if logs is not None:  # the soles' contacts, for melp.digit.contacts.phase_agreement
             feet, logs["foot_contact"] = FootContacts(self.world.model), []
@@ -214,6 +217,7 @@ class BatchRollout:
                 logs["observation"].append(report["observation"])
                 logs["reward"].append(report["reward"])
                 logs["flight"].append(report["flight"])
+                logs["airborne"].append(report["airborne"])
                 qpos = self.simulations.qpos
                 logs["base_position"].append(qpos[:, :3].copy())
                 logs["time"].append(report["time"].copy())

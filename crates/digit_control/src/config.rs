@@ -165,6 +165,28 @@ pub struct ControllerConfig {
     /// retraction is what lifts the feet: Raibert then fell in every 15 s
     /// episode, SLIP tracking fell or stood still in most.
     pub liftoff_deflection: f64,
+    /// After a liftoff the phase machine reports the feet off the ground
+    /// (`airborne`) only once every sole's lowest corner rises faster than
+    /// `airborne_sole_speed` (m/s, from its kinematics over one control
+    /// step), or `airborne_time` (s) after the liftoff at the latest; 0 s
+    /// reports it at the liftoff (the paper's, and this project's before).
+    /// The law is not touched: its flight starts at the liftoff, whose
+    /// retraction is what lifts the feet. They leave 6–8 ms (median) later:
+    /// the springs are not quite unloaded (`liftoff_deflection`) and each
+    /// sole, its ankle passive in flight, rolls on its front edge before it
+    /// clears. A rolling edge stays at the ground (its speed near zero), a
+    /// cleared sole rises at 0.1–0.4 m/s within 2 ms, whatever the ground's
+    /// height. 0.05 m/s, 20 ms (the retraction time): the phase agreement
+    /// (`python -m melp.digit.contacts`, 15 s at 0, 0.1, 0.2, 0.3 m/s) of
+    /// Raibert 0.972–0.982 and SLIP tracking 0.977–0.985 (0.957–0.962 and
+    /// 0.959–0.965 on the law's phase). In an offline sweep of the rule
+    /// over those logs 0.03 m/s gave within 0.002 of it and 0.2 m/s
+    /// 0.973–0.977 and 0.970–0.979; the same test on the sole's height
+    /// above the last touchdown's ground instead fell from 0.974 to 0.963
+    /// between 1.5 and 1 mm (a touchdown's ground reads 1 mm into the
+    /// floor).
+    pub airborne_sole_speed: f64,
+    pub airborne_time: f64,
     /// The point whose SLIP hop is planned and tracked ([`SlipOrigin`];
     /// the paper's: `base`). `centre_of_mass` takes the layout's
     /// [`com_offset`](crate::layout::RobotLayout::com_offset), measured on
@@ -218,6 +240,8 @@ impl Default for ControllerConfig {
             sustained_deflection: 0.01,
             sustained_time: 0.03,
             liftoff_deflection: 0.01,
+            airborne_sole_speed: 0.05,
+            airborne_time: 0.02,
             slip_origin: SlipOrigin::Base,
             min_phase_time: 0.05,
             reference_dt: 1e-3,
@@ -286,6 +310,8 @@ impl ControllerConfig {
         ] {
             positive(name, v)?;
         }
+        finite("airborne_sole_speed", &[self.airborne_sole_speed])?;
+        within("airborne_time", self.airborne_time, 0.0, 1.0)?;
         finite("flight_reward", &[self.flight_reward])?;
         if self.stiffness_bounds[0] >= self.stiffness_bounds[1] {
             return Err(MelpError::Invalid {

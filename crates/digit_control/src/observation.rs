@@ -22,7 +22,11 @@ pub struct StepReport {
     pub terminated: bool,
     /// The simulation went unstable (non-finite or exploding state).
     pub diverged: bool,
+    /// The law's phase: its flight starts at the liftoff.
     pub phase: Phase,
+    /// The phase machine's estimate that no foot touches the ground: in
+    /// flight, once the soles have cleared it (`airborne_sole_speed`).
+    pub airborne: bool,
     pub touchdowns: u32,
     /// Base velocity in the world frame (m/s).
     pub base_velocity: [f64; 3],
@@ -89,6 +93,7 @@ pub(crate) fn observe(
         terminated: sim.done,
         diverged: false,
         phase: sim.phase,
+        airborne: sim.phase == Phase::Flight && sim.airborne,
         touchdowns: sim.touchdowns,
         base_velocity: base.velocity,
         reference,
@@ -106,6 +111,7 @@ pub(crate) fn frozen(sim: &Simulation) -> StepReport {
         terminated: sim.done,
         diverged: sim.diverged,
         phase: sim.phase,
+        airborne: sim.phase == Phase::Flight && sim.airborne,
         touchdowns: sim.touchdowns,
         base_velocity: [sim.qvel[0], sim.qvel[1], sim.qvel[2]],
         reference: sim.reference.at(sim.time - sim.touchdown_time),

@@ -15,7 +15,9 @@
 //! unloaded (below `liftoff_deflection`): the paper's test, which also
 //! keeps a short skip of the feet late in a stance inside that stance
 //! rather than starting a new hop. Neither counts before `min_phase_time`
-//! in the current phase. A touchdown closes the last hop (its mean
+//! in the current phase. The law's flight starts at the liftoff; the feet
+//! are reported off the ground (`airborne`) once both soles rise
+//! (`airborne_sole_speed`), a few milliseconds later. A touchdown closes the last hop (its mean
 //! velocity) and plans the next one ([`crate::reference`]); the start of an
 //! episode is a touchdown too.
 
@@ -73,6 +75,7 @@ pub(crate) fn touchdown(
     sim.touchdown_time = sim.time;
     sim.phase = Phase::Stance;
     sim.phase_start = sim.time;
+    sim.airborne = false;
     sim.ground_height = ground_height;
     let relative = sim.in_hop_frame(&point);
     sim.touchdown_x = relative[0];
@@ -120,6 +123,26 @@ fn landed(
     compression > config.touchdown_deflection && near_ground
 }
 
+/// Marks the feet off the ground once every sole rises faster than
+/// `airborne_sole_speed` over the last control step, or `airborne_time`
+/// after the liftoff (`in_phase`, s); the law's flight started at the
+/// liftoff either way.
+fn confirm_airborne(
+    config: &ControllerConfig,
+    legs: &LegKinematics,
+    layout: &RobotLayout,
+    sim: &mut Simulation,
+    base: &Base,
+    in_phase: f64,
+) {
+    let soles = sim.sole_heights(legs, layout, base);
+    let rising = (0..2).all(|leg| {
+        soles[leg] - sim.sole_heights_before[leg] > config.airborne_sole_speed * config.control_dt
+    });
+    sim.airborne = rising || in_phase + 0.5 * config.control_dt >= config.airborne_time;
+    sim.sole_heights_before = soles;
+}
+
 /// Advances the phase of `sim` from its current state (see the module docs).
 pub(crate) fn update(
     config: &ControllerConfig,
@@ -139,6 +162,9 @@ pub(crate) fn update(
             };
         }
     }
+    if sim.phase == Phase::Flight && !sim.airborne {
+        confirm_airborne(config, legs, layout, sim, base, in_phase);
+    }
     if in_phase < config.min_phase_time {
         return;
     }
@@ -152,6 +178,8 @@ pub(crate) fn update(
                 sim.phase_start = sim.time;
                 sim.stance_duration = in_phase;
                 sim.compressed_for = [0.0; 2];
+                sim.airborne = config.airborne_time <= 0.0;
+                sim.sole_heights_before = sim.sole_heights(legs, layout, base);
                 let feet = sim.feet_world(legs, layout, base);
                 for (leg, foot) in feet.iter().enumerate() {
                     let d: [f64; 3] = std::array::from_fn(|i| foot[i] - base.position[i]);
@@ -242,6 +270,41 @@ mod tests {
                 "{name}"
             );
         }
+    }
+
+    #[test]
+    fn the_feet_are_airborne_once_the_soles_rise_or_airborne_time_after_the_liftoff() {
+        let config = ControllerConfig::default();
+        let limit = (config.airborne_time / config.control_dt).round() as usize;
+        // Held still after the liftoff the soles do not rise: airborne at the limit.
+        let mut c = controller(1);
+        let (q0, v0) = standing();
+        start(&mut c, &[&q0], &[&v0], &[Command::default()]);
+        let (q, v) = rising();
+        steps_until_change(&mut c, &q, &v, Phase::Stance, 200).unwrap();
+        let held = (1..=200).find(|_| observe1(&mut c, &q, &v).airborne);
+        assert_eq!(held, Some(limit));
+        // Rising 1 mm a step (1 m/s): airborne at the first step after the liftoff.
+        let mut c = controller(1);
+        start(&mut c, &[&q0], &[&v0], &[Command::default()]);
+        let (mut q, v) = rising();
+        steps_until_change(&mut c, &q, &v, Phase::Stance, 200).unwrap();
+        q[2] += 1e-3;
+        let report = observe1(&mut c, &q, &v);
+        assert_eq!((report.phase, report.airborne), (Phase::Flight, true));
+        // Never in stance; the paper's (airborne_time 0): at the liftoff.
+        let paper = ControllerConfig {
+            airborne_time: 0.0,
+            ..config
+        };
+        let mut c = crate::testing::controller_with(paper, 1);
+        start(&mut c, &[&q0], &[&v0], &[Command::default()]);
+        let (q, v) = rising();
+        let reports: Vec<_> = (0..100).map(|_| observe1(&mut c, &q, &v)).collect();
+        assert!(reports.iter().any(|r| r.phase == Phase::Flight));
+        assert!(reports
+            .iter()
+            .all(|r| r.airborne == (r.phase == Phase::Flight)));
     }
 
     #[test]

@@ -52,6 +52,11 @@ pub(crate) struct Simulation {
     /// How long (s) each shin spring has been compressed past
     /// `sustained_deflection` in this flight.
     pub(crate) compressed_for: [f64; 2],
+    /// In flight: whether the feet are known to be off the ground yet
+    /// (`airborne_sole_speed`), and the soles' heights (m, world) at the
+    /// last control step until they are.
+    pub(crate) airborne: bool,
+    pub(crate) sole_heights_before: [f64; 2],
     /// The last action (the stiffness is read from it at touchdown).
     pub(crate) action: [f64; N_ACT],
     pub(crate) observation: [f64; N_OBS],
@@ -90,6 +95,8 @@ impl Simulation {
             stance_duration: 0.0,
             liftoff_foot_x: [0.0; 2],
             compressed_for: [0.0; 2],
+            airborne: false,
+            sole_heights_before: [0.0; 2],
             action: [0.0; N_ACT],
             observation: [0.0; N_OBS],
             ik_guess: [[0.0; 4]; 2],

@@ -99,6 +99,10 @@ fn reports_dict<'py>(py: Python<'py>, reports: &[StepReport]) -> PyResult<Bound<
         numpy::PyArray1::from_vec(py, flags(&|r| r.phase == Phase::Flight)),
     )?;
     dict.set_item(
+        "airborne",
+        numpy::PyArray1::from_vec(py, flags(&|r| r.airborne)),
+    )?;
+    dict.set_item(
         "touchdowns",
         numpy::PyArray1::from_vec(py, reports.iter().map(|r| r.touchdowns).collect()),
     )?;

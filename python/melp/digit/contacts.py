@@ -27,6 +27,11 @@ Rules that matter:
   does not restart the clock).
 * It is the same measurement for every controller (MELP, Raibert,
   SLIP-tracking): it only reads logs.
+* The table's controller phase is the phase machine's ``airborne`` log: its
+  flight once the soles are seen to clear the ground after a liftoff
+  (``airborne_sole_speed``). The law's own flight (the ``flight`` log) starts
+  at the liftoff, 6–8 ms before the feet leave (its retraction is what lifts
+  them); the table's ``law-phase agreement`` is measured on it.
 * :meth:`FootContacts.normal_forces` is the ground's normal force on each sole
   (MuJoCo's contact forces) and :class:`SoleForces` records it through a
   batched rollout: it tells a sole that still pushes on the ground from one
@@ -276,20 +281,23 @@ def agreement_table(commands: list[float], seconds: float, controller: str = "in
     shins = [model.joint(SPRING_JOINTS[side]).qposadr[0] for side in SIDES]
     sign = np.array([1.0, MIRROR_HINGE_SIGN])  # loading is negative in the left leg
     threshold = rollout.world.options.controller["sustained_deflection"]  # as run
-    rows = ["| command (m/s) | agreement | false touchdowns | touchdowns | median delay (ms) "
+    rows = ["| command (m/s) | agreement | law-phase agreement | false touchdowns | touchdowns "
+            "| median delay (ms) "
             "| stance airborne | flight touching | flight-touching force (N, median) "
             "| survived (s) | mean x velocity (m/s) | longest airborne compression (ms) |",
-            "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for b, command in enumerate(commands):
         length = int(result.lengths[b])
-        flight = result.logs["flight"][:length, b]
+        flight = result.logs["airborne"][:length, b]
         touching = result.logs["foot_contact"][:length, b]
         r = phase_agreement(flight, touching, dt)
+        law = phase_agreement(result.logs["flight"][:length, b], touching, dt)
         loaded = sole_forces[:length, b][flight & touching.any(axis=1)]
         x = result.logs["base_position"][:length, b, 0]
         compression = -sign * result.logs["qpos"][:length, b][:, shins]
         airborne = longest_airborne_compression(compression, touching, threshold) * dt
-        rows.append(f"| {command:.2f} | {r.agreement:.3f} | {r.false_touchdowns} | {r.touchdowns} "
+        rows.append(f"| {command:.2f} | {r.agreement:.3f} | {law.agreement:.3f} "
+                    f"| {r.false_touchdowns} | {r.touchdowns} "
                     f"| {1e3 * r.median_delay_s:.1f} | {r.stance_airborne:.3f} "
                     f"| {r.flight_touching:.3f} | {np.median(loaded) if loaded.size else 0.0:.0f} "
                     f"| {length * dt:.2f} | {(x[-1] - x[0]) / (length * dt):+.3f} "

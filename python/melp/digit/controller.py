@@ -43,12 +43,14 @@ PAPER_PHASE_DETECTION: dict[str, Any] = {
     "touchdown_rule": "shin_spring",
     "touchdown_deflection": 0.01,
     "slip_origin": "base",
+    "airborne_time": 0.0,
 }
 """Overrides of :data:`DEFAULT_CONFIG` for the paper's phase detection exactly
 (section II.C): touchdown on a shin spring's compression alone (10 mrad, as in
-this project before), the SLIP hop planned from the base origin. The default
-also asks the landing sole to be near the ground (``touchdown_rule``
-``shin_spring_near_ground``), with a lower threshold."""
+this project before), the SLIP hop planned from the base origin, the feet off
+the ground from the liftoff. The default also asks the landing sole to be near
+the ground (``touchdown_rule`` ``shin_spring_near_ground``), with a lower
+threshold, and reports the feet off once the soles rise (``airborne_sole_speed``)."""
 
 LEG_JOINT_ORDER = (
     "hip-roll", "hip-yaw", "hip-pitch", "knee", "shin", "tarsus",
