@@ -32,7 +32,12 @@ from melp.train.checkpoint import (
     RunDirectory,
 )
 from melp.train.config import DEFAULT_CONFIG_PATH, read_toml
-from melp.train.episodes import EpisodeRollout, evaluation_episodes, iteration_episodes
+from melp.train.episodes import (
+    EpisodeRollout,
+    evaluation_episodes,
+    iteration_episodes,
+    training_episodes,
+)
 from melp.train.loop import DIE_AFTER_ROLLOUT, PROGRESS_COLUMNS
 from melp.train.masks import PHYSICAL, trainable_mask
 
@@ -109,6 +114,8 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"reward_weights": [100.0, 100.0, 30.0]}, "reward_weights must be four numbers"),
         ({"reward_weights": [100.0, 100.0, 30.0, 0.0]}, "reward_weights must be four numbers > 0"),
         ({"hip_yaw_in_stance": "twist"}, "hip_yaw_in_stance must be one of"),
+        ({"turn_probability": 1.5}, "turn_probability must be in"),
+        ({"turn_probability": -0.1}, "turn_probability must be in"),
     ],
 )
 def test_bad_config_values_are_value_errors_naming_the_key(values, match):
@@ -147,6 +154,19 @@ def test_both_signs_of_a_direction_run_the_same_episode_and_evaluation_is_fixed(
         assert 0.9 <= e.torque_limit_scale <= 1.0 and e.push == (0.0, 0.0, 0.0)
     shared = iteration_episodes(config.replace(shared_episodes=True), 4)
     assert len(set(shared[:5])) == 1
+
+
+def test_turn_episodes_come_with_their_probability_and_leave_other_runs_alone():
+    config = load_config(overrides={"directions": 40, "eval_episodes": 2})
+    turning = config.replace(turn_probability=0.5)
+    plain, mixed = training_episodes(config, 3), training_episodes(turning, 3)
+    assert "quasi_static_turn" not in {e.schedule for e in plain}
+    turns = [e.schedule == "quasi_static_turn" for e in mixed]
+    assert 10 <= sum(turns) <= 30, sum(turns)
+    assert (mixed[0].command, mixed[0].seed) == (plain[0].command, plain[0].seed)
+    assert all(e.schedule == "quasi_static_turn"
+               for e in training_episodes(config.replace(turn_probability=1.0), 3))  # fmt: skip
+    assert evaluation_episodes(turning) == evaluation_episodes(config)
 
 
 def test_each_episode_gets_its_own_torque_limit_and_push():

@@ -54,8 +54,11 @@ class Episode:
         return (self.heading_velocity, self.lateral_velocity, 0.0)
 
 
-def _schedule(ramp: bool, yaw: bool) -> str:
-    """The name in melp.hopping.SCHEDULES of a ramped and/or turning command."""
+def _schedule(ramp: bool, yaw: bool, turn: bool = False) -> str:
+    """The name in melp.hopping.SCHEDULES of a ramped and/or turning command
+    (``turn``: the evaluation's 90° turn, which takes neither)."""
+    if turn:
+        return "quasi_static_turn"
     if ramp:
         return "velocity_ramp_and_yaw" if yaw else "velocity_ramp"
     return "quasi_static_yaw" if yaw else "constant"
@@ -73,8 +76,11 @@ def training_episodes(config: TrainConfig, iteration: int) -> list[Episode]:
         torque = 1.0 - (1.0 - config.torque_limit_min) * rng.random()
         fx = config.push_forward_max * rng.uniform(-1.0, 1.0)
         fy = config.push_lateral_max * rng.uniform(-1.0, 1.0)
-        episodes.append(Episode(float(vx), float(vy), _schedule(ramp, config.quasi_static_yaw),
-                                seed, float(torque), (float(fx), float(fy), 0.0)))  # fmt: skip
+        # Drawn only when asked for, so that runs without turns keep their episodes.
+        turn = config.turn_probability > 0 and rng.random() < config.turn_probability
+        schedule = _schedule(ramp, config.quasi_static_yaw, turn)
+        episodes.append(Episode(float(vx), float(vy), schedule, seed, float(torque),
+                                (float(fx), float(fy), 0.0)))  # fmt: skip
     return [episodes[0]] * config.directions if config.shared_episodes else episodes
 
 
