@@ -17,9 +17,9 @@
 //! rather than starting a new hop. Neither counts before `min_phase_time`
 //! in the current phase. The law's flight starts at the liftoff; the feet
 //! are reported off the ground (`airborne`) once both soles rise
-//! (`airborne_sole_speed`), a few milliseconds later. A touchdown closes the last hop (its mean
-//! velocity) and plans the next one ([`crate::reference`]); the start of an
-//! episode is a touchdown too.
+//! (`airborne_sole_speed`), a few milliseconds later. A touchdown closes
+//! the last hop (its mean velocity) and plans the next one
+//! ([`crate::reference`]); the start of an episode is a touchdown too.
 
 use crate::config::ControllerConfig;
 use crate::frames::{to_heading, Base};
