@@ -41,6 +41,7 @@ def test_play_writes_a_video_plots_and_a_log_headless(tmp_path, capsys):
     assert log["qpos"].shape[0] == log["qvel"].shape[0] == steps
     assert log["command"].shape == (steps, 3) and np.allclose(log["command"][:, 0], 0.1)
     assert set(np.unique(log["phase"])) <= {0, 1} and log["contact"].dtype == bool
+    assert log["airborne"].dtype == bool and not np.any(log["airborne"] & (log["phase"] == 0))
     assert str(log["controller"]) == "initial" and str(log["model"]) == "embedded"
     assert log["weights"].shape == (14, 14)
 

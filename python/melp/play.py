@@ -22,6 +22,7 @@ Rules that matter:
   | ``time`` | (T,) | time since the start (s) |
   | ``qpos``, ``qvel`` | (T, nq), (T, nv) | MuJoCo's state after the step (base: world frame) |
   | ``phase`` | (T,) int8 | the controller's phase: 1 flight, 0 stance |
+  | ``airborne`` | (T,) bool | its estimate of the feet off the ground (flight, soles risen) |
   | ``contact`` | (T,) bool | the simulator's: any contact (False = flight) |
   | ``command`` | (T, 3) | by ``--schedule``: heading m/s, lateral m/s, heading yaw rad |
   | ``observation`` | (T, 14) | the policy's observation (eq. 4) |
@@ -110,8 +111,8 @@ def simulate(controller: Controller, options: dict[str, Any], command: tuple[flo
 
 def save_log(path: Path, logs: dict[str, Any], controller: Controller,
              options: dict[str, Any]) -> None:  # fmt: skip
-    record = {k: logs[k] for k in ("time", "qpos", "qvel", "phase", "contact", "command",
-                                   "observation", "fell")}  # fmt: skip
+    record = {k: logs[k] for k in ("time", "qpos", "qvel", "phase", "airborne", "contact",
+                                   "command", "observation", "fell")}  # fmt: skip
     record.update(controller=controller.name, law=controller.law, source=controller.source,
                   model=options.get("model_path") or "embedded",
                   options=json.dumps(options))  # fmt: skip
