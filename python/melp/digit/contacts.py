@@ -295,13 +295,13 @@ def agreement_table(commands: list[float], seconds: float, controller: str = "in
         loaded = sole_forces[:length, b][flight & touching.any(axis=1)]
         x = result.logs["base_position"][:length, b, 0]
         compression = -sign * result.logs["qpos"][:length, b][:, shins]
-        airborne = longest_airborne_compression(compression, touching, threshold) * dt
+        compressed_aloft = longest_airborne_compression(compression, touching, threshold) * dt
         rows.append(f"| {command:.2f} | {r.agreement:.3f} | {law.agreement:.3f} "
                     f"| {r.false_touchdowns} | {r.touchdowns} "
                     f"| {1e3 * r.median_delay_s:.1f} | {r.stance_airborne:.3f} "
                     f"| {r.flight_touching:.3f} | {np.median(loaded) if loaded.size else 0.0:.0f} "
                     f"| {length * dt:.2f} | {(x[-1] - x[0]) / (length * dt):+.3f} "
-                    f"| {1e3 * airborne:.0f} |")  # fmt: skip
+                    f"| {1e3 * compressed_aloft:.0f} |")  # fmt: skip
     return "\n".join(rows)
 
 
