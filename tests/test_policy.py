@@ -211,6 +211,21 @@ def test_bad_controller_options_are_value_errors_that_change_nothing(options, ma
     assert policy.controller_options == {"kept": True}
 
 
+def test_an_interrupt_while_setting_controller_options_is_not_turned_into_a_value_error():
+    """A KeyboardInterrupt (here a RuntimeError) raised while the options are
+    read goes on as it is, so that Ctrl-C stops a training run cleanly."""
+
+    class Interrupting(dict):
+        def items(self):
+            raise RuntimeError("interrupted")
+
+    policy = SparseLinearPolicy(np.eye(2))
+    policy.set_controller_options({"kept": True})
+    with pytest.raises(RuntimeError, match="interrupted"):
+        policy.set_controller_options(Interrupting(a=1))
+    assert policy.controller_options == {"kept": True}
+
+
 def test_save_replaces_an_existing_file_atomically_and_leaves_no_temporary(tmp_path):
     path = tmp_path / "policy.json"
     path.write_text("not a policy, about to be replaced")

@@ -2,7 +2,7 @@
 
 use crate::convert::{floats, guard, matrix, run, threads, to_numpy, value_error, vector};
 use numpy::PyArrayDyn;
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::IntoPyDict;
 use slip_core::nalgebra::DMatrix;
@@ -218,7 +218,14 @@ impl SparseLinearPolicy {
                 Some(&[("allow_nan", false)].into_py_dict(options.py())?),
             )
             .map_err(|e| {
-                PyValueError::new_err(format!("controller_options must be JSON values: {e}"))
+                // json.dumps's own refusals; anything else (a KeyboardInterrupt
+                // landing here, say) goes on as it is.
+                let py = options.py();
+                if e.is_instance_of::<PyTypeError>(py) || e.is_instance_of::<PyValueError>(py) {
+                    PyValueError::new_err(format!("controller_options must be JSON values: {e}"))
+                } else {
+                    e
+                }
             })?
             .extract()?;
         guard(|| {
