@@ -333,6 +333,8 @@ MAX_NSIM: int
 """Most simulations of one BatchController."""
 MAX_CONTROL_DT: float
 """Longest control period (s)."""
+MAX_COMMAND_ACCELERATION: float
+"""Largest controller option ``command_acceleration`` (m/s²)."""
 MAX_ANKLE_DEGREE: int
 """Highest total degree of the ankle polynomial."""
 

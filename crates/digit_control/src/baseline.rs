@@ -304,7 +304,7 @@ pub(crate) fn flight_torques(
 /// toward the commanded heading: the heading error times the hip-yaw gain
 /// of the MELP warm start (−0.06 rad/rad).
 fn hip_yaw_target(sim: &Simulation, base: &Base) -> f64 {
-    let command = sim.schedule.at(sim.time - sim.schedule_start);
+    let command = sim.command;
     HIP_YAW_PER_HEADING_ERROR * wrap_angle(command.heading_yaw - base.yaw)
 }
 

@@ -151,6 +151,8 @@ impl BatchController {
             sim.touchdowns = 0;
             sim.schedule = schedules[row];
             sim.schedule_start = 0.0;
+            sim.command = Command::default();
+            sim.follow_command(&self.config);
             sim.options = options[row];
             sim.scale_factors = options[row].scale_factors();
             sim.action = [0.0; N_ACT];
@@ -234,6 +236,7 @@ impl BatchController {
                 }
                 sim.qpos.copy_from_slice(qpos);
                 sim.qvel.copy_from_slice(qvel);
+                sim.follow_command(config);
                 let base = Base::from_state(&sim.qpos, &sim.qvel);
                 phase::update(config, legs, layout, sim, &base);
                 observation::observe(config, layout, sim, &base, true)

@@ -21,6 +21,10 @@ pub const MIN_REFERENCE_DT: f64 = 1e-4;
 /// highest jump planned (m).
 pub const MAX_JUMP_HEIGHT: f64 = 1.0;
 
+/// Largest `command_acceleration` (m/s²): the fastest command change the
+/// law follows is then a step, as with 0.
+pub const MAX_COMMAND_ACCELERATION: f64 = 1e3;
+
 /// `Ok(())` when `value` is finite and in `[lo, hi]`.
 pub(crate) fn within(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<()> {
     if value.is_finite() && (lo..=hi).contains(&value) {
@@ -101,6 +105,15 @@ pub struct ControllerConfig {
     /// The hip-yaw target in stance ([`HipYawInStance`]; default `action`,
     /// the target of flight).
     pub hip_yaw_in_stance: HipYawInStance,
+    /// Largest rate (m/s², 0: none) at which the command the law follows
+    /// changes its heading and lateral velocities toward the user's: the
+    /// law starts each episode from a zero velocity command and reaches
+    /// the commanded velocity in `|v| / command_acceleration` seconds. The
+    /// heading yaw is followed as commanded. All three laws follow it (the
+    /// observation, the SLIP plan, the reward's hop velocity error, the
+    /// baselines' speed); reports keep the user's command. 0 (the default)
+    /// follows the command as given, the paper's behaviour.
+    pub command_acceleration: f64,
     /// Toe-A/B motor PD in stance (flight: passive ankles).
     pub toe_gains: [f64; 2],
     /// Arm PD (all phases).
@@ -228,6 +241,7 @@ impl Default for ControllerConfig {
             leg_kd: [8.0, 8.0, 8.0],
             hip_yaw_gains: [100.0, 4.0],
             hip_yaw_in_stance: HipYawInStance::Action,
+            command_acceleration: 0.0,
             toe_gains: [30.0, 1.0],
             arm_gains: [100.0, 5.0],
             stiffness_scale: 1e4,
@@ -312,6 +326,12 @@ impl ControllerConfig {
         }
         finite("airborne_sole_speed", &[self.airborne_sole_speed])?;
         within("airborne_time", self.airborne_time, 0.0, 1.0)?;
+        within(
+            "command_acceleration",
+            self.command_acceleration,
+            0.0,
+            MAX_COMMAND_ACCELERATION,
+        )?;
         finite("flight_reward", &[self.flight_reward])?;
         if self.stiffness_bounds[0] >= self.stiffness_bounds[1] {
             return Err(MelpError::Invalid {

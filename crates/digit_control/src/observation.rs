@@ -34,7 +34,8 @@ pub struct StepReport {
     pub reference: [f64; 7],
     /// Time since reset (s).
     pub time: f64,
-    /// The current command.
+    /// The user's command now (the schedule's; the law follows it
+    /// rate-limited by `command_acceleration`).
     pub command: Command,
 }
 
@@ -48,7 +49,7 @@ pub(crate) fn observe(
     base: &Base,
     rewarded: bool,
 ) -> StepReport {
-    let command = sim.schedule.at(sim.time - sim.schedule_start);
+    let command = sim.command;
     let tau = sim.time - sim.touchdown_time;
     let reference = sim.reference.at(tau);
     let (point, point_velocity) = slip_point(config, layout, base);
@@ -98,7 +99,7 @@ pub(crate) fn observe(
         base_velocity: base.velocity,
         reference,
         time: sim.time,
-        command,
+        command: sim.user_command(),
     }
 }
 
@@ -116,7 +117,7 @@ pub(crate) fn frozen(sim: &Simulation) -> StepReport {
         base_velocity: [sim.qvel[0], sim.qvel[1], sim.qvel[2]],
         reference: sim.reference.at(sim.time - sim.touchdown_time),
         time: sim.time,
-        command: sim.schedule.at(sim.time - sim.schedule_start),
+        command: sim.user_command(),
     }
 }
 
@@ -152,6 +153,54 @@ mod tests {
         let report = observe1(&mut c, &q, &v);
         assert_eq!(report.reward, 4.0, "four kernels at zero error, in stance");
         assert!(!report.terminated);
+    }
+
+    #[test]
+    fn a_command_acceleration_ramps_the_followed_velocities_and_reports_the_users() {
+        let config = crate::config::ControllerConfig {
+            command_acceleration: 0.5,
+            ..Default::default()
+        };
+        let dt = config.control_dt;
+        let mut c = crate::testing::controller_with(config, 1);
+        let (q, v) = standing();
+        let command = Command {
+            heading_velocity: 0.2,
+            lateral_velocity: -0.1,
+            heading_yaw: 0.3,
+        };
+        let first = start(&mut c, &[&q], &[&v], &[command]).remove(0);
+        assert_eq!(first.command, command, "reports give the user's command");
+        // The commands enter as the lateral velocity error (o[9]) and, before
+        // any hop, the hop velocity error (o[11]); the robot stands still.
+        let o = first.observation;
+        assert!((o[11] - 0.5 * dt).abs() < TOLERANCE, "{}", o[11]);
+        assert!((o[9] + 0.5 * dt).abs() < TOLERANCE, "{}", o[9]);
+        assert!(
+            (o[4] - 0.3).abs() < TOLERANCE,
+            "the yaw is followed at once"
+        );
+        let mut last = first;
+        for _ in 0..399 {
+            last = observe1(&mut c, &q, &v);
+        }
+        assert_eq!(last.command, command);
+        let o = last.observation;
+        assert!(
+            (o[11] - 0.2).abs() < TOLERANCE,
+            "0.2 m/s by 0.4 s: {}",
+            o[11]
+        );
+        assert!(
+            (o[9] + 0.1).abs() < TOLERANCE,
+            "-0.1 m/s by 0.2 s: {}",
+            o[9]
+        );
+        let mut unlimited = controller(1);
+        let o = start(&mut unlimited, &[&q], &[&v], &[command])
+            .remove(0)
+            .observation;
+        assert_eq!((o[11], o[9]), (0.2, -0.1), "0 follows the command at once");
     }
 
     #[test]

@@ -69,7 +69,7 @@ pub(crate) fn touchdown(
         }
         sim.touchdowns += 1;
     }
-    let command = sim.schedule.at(sim.time - sim.schedule_start);
+    let command = sim.command;
     sim.origin = reference::midpoint(feet);
     sim.origin_yaw = base.yaw;
     sim.touchdown_time = sim.time;

@@ -122,7 +122,7 @@ pub(crate) fn torques(
     let gains = &config.raibert;
     let com = baseline::com_state(layout, sim, base);
     baseline::new_hop(sim, &com);
-    let command = sim.schedule.at(sim.time - sim.schedule_start);
+    let command = sim.command;
     match sim.phase {
         Phase::Stance => {
             let force = thrust(gains, layout, sim, &com, command.heading_velocity);

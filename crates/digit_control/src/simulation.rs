@@ -11,7 +11,7 @@ use crate::kinematics::LegKinematics;
 use crate::layout::{RobotLayout, LEG_SIGN};
 use crate::phase::Phase;
 use crate::spaces::{N_ACT, N_OBS};
-use crate::task::{CommandSchedule, EpisodeOptions};
+use crate::task::{Command, CommandSchedule, EpisodeOptions};
 use slip_core::slip::HopReference;
 
 /// The controller's memory of one simulation.
@@ -28,6 +28,9 @@ pub(crate) struct Simulation {
     pub(crate) touchdowns: u32,
     pub(crate) schedule: CommandSchedule,
     pub(crate) schedule_start: f64,
+    /// The command the law follows at this control step: the schedule's,
+    /// rate-limited by `command_acceleration` ([`Simulation::follow_command`]).
+    pub(crate) command: Command,
     pub(crate) options: EpisodeOptions,
     /// Multipliers of `torque_scale_p`, `torque_scale_v`, `foot_scale`.
     pub(crate) scale_factors: [f64; 9],
@@ -82,6 +85,7 @@ impl Simulation {
             touchdowns: 0,
             schedule: CommandSchedule::default(),
             schedule_start: 0.0,
+            command: Command::default(),
             options: EpisodeOptions::default(),
             scale_factors: [1.0; 9],
             reference,
@@ -102,6 +106,29 @@ impl Simulation {
             ik_guess: [[0.0; 4]; 2],
             hop: HopMemory::default(),
         }
+    }
+
+    /// The user's command now: the schedule's at this time.
+    pub(crate) fn user_command(&self) -> Command {
+        self.schedule.at(self.time - self.schedule_start)
+    }
+
+    /// Moves the followed `command` one control step toward the user's:
+    /// the heading and lateral velocities by at most `command_acceleration
+    /// × control_dt` (at once when that is 0), the heading yaw at once.
+    pub(crate) fn follow_command(&mut self, config: &ControllerConfig) {
+        let target = self.user_command();
+        let limit = config.command_acceleration * config.control_dt;
+        if limit == 0.0 {
+            self.command = target;
+            return;
+        }
+        let toward = |from: f64, to: f64| from + (to - from).clamp(-limit, limit);
+        self.command = Command {
+            heading_velocity: toward(self.command.heading_velocity, target.heading_velocity),
+            lateral_velocity: toward(self.command.lateral_velocity, target.lateral_velocity),
+            heading_yaw: target.heading_yaw,
+        };
     }
 
     /// One leg's joint angles `[hip_roll, hip_yaw, hip_pitch, knee, shin,

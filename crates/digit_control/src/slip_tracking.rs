@@ -216,7 +216,7 @@ pub(crate) fn torques(
 ) -> [[f64; 6]; 2] {
     let gains = &config.slip_tracking;
     let com = baseline::com_state(layout, sim, base);
-    let command = sim.schedule.at(sim.time - sim.schedule_start);
+    let command = sim.command;
     if baseline::new_hop(sim, &com) {
         let measured = com.velocity[0];
         let step = gains.speed_step;

@@ -31,6 +31,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
+from melp._core import MAX_COMMAND_ACCELERATION
 from melp.digit.controller import DEFAULT_CONFIG as DEFAULT_CONTROLLER
 from melp.digit.controller import HIP_YAW_IN_STANCE
 from melp.digit.terrain import TERRAINS
@@ -84,6 +85,7 @@ class TrainConfig:
     timestep: float
     reward_weights: tuple[float, float, float, float]
     hip_yaw_in_stance: str
+    command_acceleration: float
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -135,6 +137,8 @@ class TrainConfig:
         need(all(w > 0 for w in self.reward_weights), "reward_weights", "four numbers > 0")
         need(self.hip_yaw_in_stance in HIP_YAW_IN_STANCE, "hip_yaw_in_stance",
              f"one of {HIP_YAW_IN_STANCE}")  # fmt: skip
+        need(0.0 <= self.command_acceleration <= MAX_COMMAND_ACCELERATION, "command_acceleration",
+             f"in [0, {MAX_COMMAND_ACCELERATION:g}] m/s^2 (0: none)")  # fmt: skip
         for name in ("initial_policy", "model_path"):
             path = getattr(self, name)
             need(path == "" or Path(path).is_file(), name, '"" or an existing file')
@@ -168,7 +172,8 @@ class TrainConfig:
         """The controller options of this run that differ from the controller's defaults:
         what its policy files record (``SparseLinearPolicy.controller_options``) and
         ``melp.eval``/``melp.play`` then run them with."""
-        options = {"hip_yaw_in_stance": self.hip_yaw_in_stance}
+        options = {"hip_yaw_in_stance": self.hip_yaw_in_stance,
+                   "command_acceleration": self.command_acceleration}  # fmt: skip
         return {k: v for k, v in options.items() if v != DEFAULT_CONTROLLER[k]}
 
     @property
