@@ -407,3 +407,26 @@ def test_the_command_line_measures_a_baseline(capsys) -> None:
     assert [row.split("|")[1].strip() for row in rows[2:]] == ["0.00", "0.20"]
     assert "law-phase agreement" in rows[0]
     assert all(row.split("|")[10].strip() == "1.00" for row in rows[2:]), rows  # survived 1 s
+
+
+def test_a_command_acceleration_changes_the_motion_but_not_the_reported_command() -> None:
+    """``command_acceleration`` rate-limits the command the law follows (the Rust
+    tests check the ramp itself); 0, the default, is the command as given."""
+    logs = {}
+    for rate in (None, 0.0, 0.1):
+        options = {} if rate is None else {"command_acceleration": rate}
+        rollout = BatchRollout(nsim=1, law="raibert", max_seconds=1.0, controller=options)
+        logs[rate] = rollout.run(commands=[(0.2, 0.05, 0.1)], log=True).logs
+    assert np.array_equal(logs[None]["qpos"], logs[0.0]["qpos"])
+    assert not np.array_equal(logs[None]["qpos"], logs[0.1]["qpos"])
+    np.testing.assert_array_equal(logs[0.1]["command"], logs[None]["command"])
+    user_command = np.broadcast_to([0.2, 0.05, 0.1], (1000, 3))
+    np.testing.assert_allclose(logs[0.1]["command"][:, 0], user_command, rtol=1e-6)
+
+
+@pytest.mark.parametrize("rate", [-0.1, float("nan"), float("inf"), 1e4])
+def test_bad_command_accelerations_are_refused_by_name(rate) -> None:
+    from melp.digit.controller import controller_config
+
+    with pytest.raises(ValueError, match="command_acceleration"):
+        controller_config({"command_acceleration": rate})

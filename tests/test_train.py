@@ -116,6 +116,8 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"hip_yaw_in_stance": "twist"}, "hip_yaw_in_stance must be one of"),
         ({"turn_probability": 1.5}, "turn_probability must be in"),
         ({"turn_probability": -0.1}, "turn_probability must be in"),
+        ({"command_acceleration": -0.1}, "command_acceleration must be in"),
+        ({"command_acceleration": 1e4}, "command_acceleration must be in"),
     ],
 )
 def test_bad_config_values_are_value_errors_naming_the_key(values, match):
@@ -223,15 +225,20 @@ def test_training_rollouts_score_with_the_configured_reward_weights():
     assert np.all(returns[1] < returns[0]) and np.all(returns[0] - returns[1] <= 300 + 1e-9)
 
 
-def test_the_hip_yaw_option_reaches_the_rollouts_and_the_run_s_policy_files():
-    default, neutral = tiny_config(), tiny_config(hip_yaw_in_stance="neutral")
+@pytest.mark.parametrize(
+    "option", [{"hip_yaw_in_stance": "neutral"}, {"command_acceleration": 0.1}],
+    ids=["hip_yaw_in_stance", "command_acceleration"],
+)  # fmt: skip
+def test_the_controller_options_reach_the_rollouts_and_the_run_s_policy_files(option):
+    default, changed = tiny_config(), tiny_config(**option)
     assert default.controller_options == {}  # the controller's default: nothing recorded
     assert policy_of(initial_checkpoint(default)).controller_options == {}
-    assert neutral.controller_options == {"hip_yaw_in_stance": "neutral"}
-    rollout = EpisodeRollout(neutral)
-    assert rollout.world.options.controller["hip_yaw_in_stance"] == "neutral"
-    policy = policy_of(initial_checkpoint(neutral))
-    assert policy.controller_options == {"hip_yaw_in_stance": "neutral"}
+    assert changed.controller_options == option
+    rollout = EpisodeRollout(changed)
+    [(name, value)] = option.items()
+    assert rollout.world.options.controller[name] == value
+    policy = policy_of(initial_checkpoint(changed))
+    assert policy.controller_options == option
     assert SparseLinearPolicy.from_json(policy.to_json()) == policy
 
 
