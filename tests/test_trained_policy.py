@@ -10,12 +10,12 @@ from melp.rollout import BatchRollout
 
 
 @pytest.mark.slow
-def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_and_0_2_m_per_s_with_real_flights():
+def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_to_0_3_m_per_s_with_real_flights():
     policy = SparseLinearPolicy.load(DIGIT_TRAINED)
     weights = policy.weights
-    commands = [(0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (0.2, 0.0, 0.0)]
-    rollout = BatchRollout(nsim=3, max_seconds=10.0, controller=policy.controller_options)
-    result = rollout.run(np.stack([weights] * 3), commands=commands, log=True)
+    commands = [(0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (0.2, 0.0, 0.0), (0.3, 0.0, 0.0)]
+    rollout = BatchRollout(nsim=4, max_seconds=10.0, controller=policy.controller_options)
+    result = rollout.run(np.stack([weights] * 4), commands=commands, log=True)
     assert not result.diverged.any()
     np.testing.assert_array_equal(result.lengths, rollout.world.max_steps)  # no fall
     airborne = ~result.logs["foot_contact"].any(axis=2)  # (T, 3): neither sole down
@@ -23,6 +23,11 @@ def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_and_0_2_m_per_s_with_r
     assert np.all(flights >= 15), flights  # a hop every ~0.4 s, both feet off the floor
     base_height = result.logs["base_position"][:, :, 2]
     assert base_height.min() > 0.8, base_height.min()
+    # It goes where it is told: the base's mean velocity over the last 5 s (from MuJoCo).
+    x = result.logs["base_position"][:, :, 0]
+    steps = round(5.0 / rollout.world.control_dt)
+    velocity = (x[-1] - x[-1 - steps]) / 5.0
+    np.testing.assert_allclose(velocity, [c[0] for c in commands], atol=0.05)
 
 
 def test_the_trained_policy_is_the_warm_start_improved_on_its_mask():

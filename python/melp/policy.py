@@ -37,20 +37,19 @@ figures) and falls within a few seconds at 0.2 m/s: a starting point for ARS,
 as the paper's "sub-optimal policy that is able to hop for a step or two"."""
 
 DIGIT_TRAINED = Path(__file__).with_name("policies") / "digit_trained.json"
-"""The shipped policy of the project's ARS runs: stage 5's iteration 65
-(``training/digit-trained-stage5``, kept there as ``iteration-65.json``, with
-the run's command, configuration, code version, learning curve, snapshots and
-resumable checkpoint). It was trained with the controller option
-``hip_yaw_in_stance = "neutral"``, which its file records
-(``SparseLinearPolicy.controller_options``; pass them as ``controller=`` to
-``BatchRollout`` or the environment), from stage 4's iteration 20 with its
-turning gain set by hand (``training/probes/stage4-it20-turning.json``), and
-chosen among the run's snapshots on Table I. Stages 1–4 go back to
-:data:`DIGIT_WARM_START` with the ``physical`` mask. In ``python -m melp.eval
---quick --seeds 3`` it turns in place (heading yaw tracking 0.023 rad RMS;
-stage 4's could not turn: 0.206), drifts 0.002 m/s at a zero command (0.042),
-hops perpetually to 0.2 m/s and climbs a 9° slope (14°). It falls in the
-0 → 90° turn at 0.2 m/s on 2 seeds of 3, and it is still short of the paper's
-trained policy (``training/README.md`` says what limits it)."""
+"""The shipped policy of the project's ARS runs: stage 7's iteration 120
+(``training/digit-trained-stage7``, kept there as ``snapshots/iteration-0120.json``,
+with the run's command, configuration, code version, learning curve and
+resumable checkpoint). It was trained with the controller options
+``hip_yaw_in_stance = "neutral"`` and ``command_acceleration = 0.1`` (m/s²),
+which its file records (``SparseLinearPolicy.controller_options``; pass them as
+``controller=`` to ``BatchRollout`` or the environment), from stage 5's
+iteration 65, and chosen among the run's snapshots on Table I. Stages 1–4 go
+back to :data:`DIGIT_WARM_START` with the ``physical`` mask. In ``python -m
+melp.eval --quick --seeds 3`` it hops perpetually to 0.3 m/s, tracks the
+0 → 90° turn at 0.2 m/s within 0.042 rad RMS, drifts 0.009 m/s at a zero
+command and survives every transfer row; it is still short of the paper's
+trained policy in pitch (21°), the sideways push and the slopes
+(``training/README.md`` says what limits it)."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]
