@@ -355,7 +355,10 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check_episode_options, m)?)?;
     m.add("MAX_NSIM", core::batch::MAX_NSIM)?;
     m.add("MAX_CONTROL_DT", core::config::MAX_CONTROL_DT)?;
-    m.add("MAX_COMMAND_ACCELERATION", core::config::MAX_COMMAND_ACCELERATION)?;
+    m.add(
+        "MAX_COMMAND_ACCELERATION",
+        core::config::MAX_COMMAND_ACCELERATION,
+    )?;
     m.add("MIRROR_POLAR_SIGN", core::mirror::POLAR_SIGN.to_vec())?;
     m.add("MIRROR_AXIAL_SIGN", core::mirror::AXIAL_SIGN.to_vec())?;
     m.add("MIRROR_HINGE_SIGN", core::mirror::HINGE_SIGN)?;
