@@ -178,7 +178,9 @@ impl BatchController {
         Ok(reports)
     }
 
-    /// Replaces the command of one simulation from now on (held constant).
+    /// Replaces the command of one simulation from now on (held constant);
+    /// the law reaches it at `command_acceleration` from the command it
+    /// follows now.
     pub fn set_command(&mut self, sim: usize, command: Command) -> Result<()> {
         let schedule = CommandSchedule::constant(command);
         schedule.validate()?;
