@@ -18,7 +18,7 @@ def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_to_0_3_m_per_s_with_re
     result = rollout.run(np.stack([weights] * 4), commands=commands, log=True)
     assert not result.diverged.any()
     np.testing.assert_array_equal(result.lengths, rollout.world.max_steps)  # no fall
-    airborne = ~result.logs["foot_contact"].any(axis=2)  # (T, 3): neither sole down
+    airborne = ~result.logs["foot_contact"].any(axis=2)  # (T, 4): neither sole down
     flights = (np.diff(airborne.astype(int), axis=0) == 1).sum(axis=0)
     assert np.all(flights >= 15), flights  # a hop every ~0.4 s, both feet off the floor
     base_height = result.logs["base_position"][:, :, 2]
