@@ -176,7 +176,16 @@ pub struct ControllerConfig {
     /// waiting for both soles to clear the ground help (a liftoff test
     /// tried and dropped: 1, 3 or 6 mm above it): the flight controller's
     /// retraction is what lifts the feet: Raibert then fell in every 15 s
-    /// episode, SLIP tracking fell or stood still in most.
+    /// episode, SLIP tracking fell or stood still in most. The converse,
+    /// calling the liftoff early once both soles are 2 or 4 mm above the
+    /// ground (springs unloaded, rising, before the hop's point is back at
+    /// its touchdown height), was tried and dropped too: the warm start's
+    /// feet leave 5–30 ms before its liftoff, but with it the warm start
+    /// fell within 5 s at 0 m/s (its agreement 0.950 from 0.913) and
+    /// within 1.2 s at 0.3 m/s; the trained policy (stage 7, it. 120) fell
+    /// at 0.3 m/s after 5.1 or 9.4 s instead of 13.0 s, and its agreement
+    /// at 0 m/s dropped to 0.941 or 0.960 from 0.962; both baselines were
+    /// within 0.002 of their figures.
     pub liftoff_deflection: f64,
     /// After a liftoff the phase machine reports the feet off the ground
     /// (`airborne`) only once every sole's lowest corner rises faster than
