@@ -91,8 +91,11 @@ def test_a_policy_file_s_controller_options_come_with_it_under_the_caller_s(tmp_
     mine = controller.world_options({"max_seconds": 2.0, "controller": {"leg_kd": [9.0] * 3}})
     recorded_and_mine = {"hip_yaw_in_stance": "neutral", "leg_kd": [9.0] * 3}
     assert mine == {"max_seconds": 2.0, "controller": recorded_and_mine}
-    initial = resolve_controller("initial")
-    assert initial.world_options({"max_seconds": 2.0}) == {"max_seconds": 2.0}
+    initial = resolve_controller("initial")  # the warm start records its options too
+    recorded = SparseLinearPolicy.load(DIGIT_WARM_START).controller_options
+    assert recorded == {"command_acceleration": 0.1}
+    expected = {"max_seconds": 2.0, "controller": recorded}
+    assert initial.world_options({"max_seconds": 2.0}) == expected
 
 
 # --- the parts ----------------------------------------------------------------------

@@ -4,16 +4,16 @@ beside the soles' contact flags, and the measuring functions themselves.
 
 Figures of the shipped warm start over 15 s at 0, 0.1, 0.2, 0.3 m/s
 (``python -m melp.digit.contacts``; ``--paper`` for the paper's detection):
-false touchdowns 0, 0, 0, 0 (paper: 0, 0, 7, 0); agreement 0.913, 0.963, 0.927,
-0.802 (paper: 0.916, 0.942, 0.688, 0.789); median delay 5, 3, 3, 3 ms (paper:
-10, 7, 7, 7 ms); survival 15, 15, 3.3, 1.0 s either way. The agreement stays
-below 0.97 because of the gait, not the detection: the feet skip off the
-ground late in each stance (14 % of the stance steps at 0 m/s are airborne),
-while the base is still below its touchdown height. The bounds below sit a
-little outside the measured figures. The controller's phase is the ``airborne``
-log (the feet off the ground once the soles rise after a liftoff); the
-baselines' (``--controller raibert``, ``slip``): agreement 0.972–0.982 and
-0.977–0.985, no false touchdown, median delay 3–4 ms.
+false touchdowns 0, 0, 0, 0 (paper: 0, 0, 1, 1); agreement 0.976, 0.987, 0.982,
+0.986 (paper: 0.964, 0.971, 0.962, 0.954); median delay 3, 3, 3, 3 ms (paper:
+8, 6, 6, 6 ms); survival 15, 15, 6.8, 5.3 s (paper: 15, 15, 12.4, 5.9 s). The
+feet still skip off the ground inside a stance (3.7 % of the stance steps at
+0 m/s are airborne): a rebound after the landing and a skip late in the
+stance, which the phase keeps inside that stance. The bounds below sit a little
+outside the measured figures. The controller's phase is the ``airborne`` log
+(the feet off the ground once the soles rise after a liftoff); the baselines'
+(``--controller raibert``, ``slip``): agreement 0.972–0.982 and 0.977–0.985,
+no false touchdown, median delay 3–4 ms.
 """
 
 from __future__ import annotations
@@ -40,11 +40,13 @@ SECONDS = 15.0
 
 
 def warm_start_episodes(commands, seconds=SECONDS, controller=None):
-    """The warm start at each heading velocity: per command, the phase log,
-    the contact log (both cut at the episode's end) and the episode length (s)."""
+    """The warm start, with its controller options under ``controller``, at each
+    heading velocity: per command, the phase log, the contact log (both cut at
+    the episode's end) and the episode length (s)."""
     policy = SparseLinearPolicy.load(DIGIT_WARM_START)
     n = len(commands)
-    rollout = BatchRollout(nsim=n, max_seconds=seconds, controller=controller or {})
+    options = {**policy.controller_options, **(controller or {})}
+    rollout = BatchRollout(nsim=n, max_seconds=seconds, controller=options)
     result = rollout.run(
         np.stack([policy.weights] * n),
         policy.observation_mean,
@@ -69,14 +71,15 @@ def test_no_touchdown_in_mid_air_at_0_2_mps(at_0_2) -> None:
     result = phase_agreement(flight, touching, DT)
     assert result.touchdowns >= 5, (result, seconds)
     assert result.false_touchdowns == 0, result
-    assert result.agreement >= 0.90, result
+    assert result.agreement >= 0.97, result
     assert result.median_delay_s <= 0.005, result
 
 
 def test_the_papers_spring_only_detection_touches_down_in_mid_air_at_0_2_mps() -> None:
     flight, touching, _ = warm_start_episodes([0.2], controller=PAPER_PHASE_DETECTION)[0]
     result = phase_agreement(flight, touching, DT)
-    assert result.false_touchdowns >= 3, result
+    assert result.false_touchdowns >= 1, result
+    assert result.median_delay_s > 0.005, result
 
 
 SLOW_COMMANDS = (0.0, 0.1, 0.3)
@@ -145,7 +148,7 @@ def test_no_touchdown_in_mid_air_and_a_prompt_one_at_every_command(slow_episodes
     assert result.median_delay_s <= 0.005, result
     if command <= 0.1:  # the warm start hops on at 0 and 0.1 m/s (and falls at 0.3)
         assert seconds == pytest.approx(SECONDS), seconds
-        assert result.agreement >= 0.89, result
+    assert result.agreement >= 0.97, result
 
 
 @pytest.mark.slow

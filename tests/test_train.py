@@ -258,9 +258,10 @@ def test_a_short_run_improves_the_return_over_the_warm_start(tmp_path):
     # One deterministic task (a 0.2 m/s command, no noise, every direction on the
     # same episode), so that a few ARS steps are a clear ascent on one objective.
     config = load_config(overrides={
-        "iterations": 6, "directions": 4, "top": 2, "noise": 0.03, "step_size": 0.05,
+        "iterations": 6, "directions": 4, "top": 2, "noise": 0.03, "step_size": 0.02,
         "episode_seconds": 2.0, "eval_episodes": 0, "velocity_ramp_probability": 0.0,
         "heading_velocity": [0.2, 0.2], "lateral_velocity": [0.0, 0.0],
+        "command_acceleration": 0.1,  # the warm start's own (its controller_options)
         "quasi_static_yaw": False, "shared_episodes": True,
         "obs_noise": 0.0, "randomize_scales": 0.0, "torque_limit_min": 1.0, "tensorboard": False,
     })  # fmt: skip
@@ -274,14 +275,14 @@ def test_a_short_run_improves_the_return_over_the_warm_start(tmp_path):
         np.stack([before] * 8 + [after] * 8), None, None, episodes + episodes
     )
     warm, trained = result.returns[:8].mean(), result.returns[8:].mean()
-    assert trained > 1.01 * warm, (warm, trained)  # measured: +2.1 %
+    assert trained > 1.01 * warm, (warm, trained)  # measured: +8.9 %
 
 
 def test_a_diverged_simulation_counts_as_a_fall_and_training_goes_on(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # MuJoCo logs its instability warnings to MUJOCO_LOG.TXT
     trainer = Trainer.start(tiny_config(), tmp_path / "run", ["test"], log=io.StringIO())
     batch = trainer.backend.runner.rollout(trainer.config.nsim).rollout.batch
-    batch.expand("actuator_gear")[1] *= 1e3  # direction 1, + sign
+    batch.expand("actuator_gear")[1] *= 1e4  # direction 1, + sign (× 1e3 only falls)
     row = trainer.iterate()
     assert row["diverged"] == 1 and row["falls"] >= 1
     assert Checkpoint.from_json((tmp_path / "run" / CHECKPOINT).read_text()).iteration == 1

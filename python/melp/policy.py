@@ -30,11 +30,17 @@ from pathlib import Path
 from melp._core import SparseLinearPolicy, act_batch
 
 DIGIT_WARM_START = Path(__file__).with_name("policies") / "digit_warm_start.json"
-"""A warm start for ``melp/DigitHop-v0`` with the default controller: 27 entries,
-mirror-parity respecting, designed by hand from sign experiments and refined by
-random search. It hops on flat ground at 0 and 0.1 m/s (the README has the
-figures) and falls within a few seconds at 0.2 m/s: a starting point for ARS,
-as the paper's "sub-optimal policy that is able to hop for a step or two"."""
+"""A warm start for ``melp/DigitHop-v0``: 27 entries, mirror-parity respecting,
+designed by hand from sign experiments, refined by random search, then retuned
+by hand for soft landings (four entries and ``command_acceleration = 0.1``
+m/s², which its file records as ``controller_options``). It hops in place
+without drifting and at 0.1 m/s (too fast: 0.26 m/s), falls within 5–7 s at
+0.2 and 0.3 m/s, and its feet are on the ground in 97.6–98.7 % of what the
+controller calls stance (the README has the figures): a starting point for ARS,
+as the paper's "sub-optimal policy that is able to hop for a step or two". The
+warm start before (from which training stages 1–4 went, and on which the phase
+constants of the controller were tuned) is kept as
+``training/digit-trained/initial_policy.json``."""
 
 DIGIT_TRAINED = Path(__file__).with_name("policies") / "digit_trained.json"
 """The shipped policy of the project's ARS runs: stage 7's iteration 120
@@ -45,7 +51,8 @@ resumable checkpoint). It was trained with the controller options
 which its file records (``SparseLinearPolicy.controller_options``; pass them as
 ``controller=`` to ``BatchRollout`` or the environment), from stage 5's
 iteration 65, and chosen among the run's snapshots on Table I. Stages 1–4 go
-back to :data:`DIGIT_WARM_START` with the ``physical`` mask. In ``python -m
+back to the warm start before :data:`DIGIT_WARM_START`
+(``training/digit-trained/initial_policy.json``) with the ``physical`` mask. In ``python -m
 melp.eval --quick --seeds 3`` it hops perpetually to 0.3 m/s, tracks the
 0 → 90° turn at 0.2 m/s within 0.042 rad RMS, drifts 0.009 m/s at a zero
 command and survives every transfer row; it is still short of the paper's

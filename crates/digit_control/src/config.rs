@@ -159,7 +159,10 @@ pub struct ControllerConfig {
     /// 10 mrad longer than 24 ms with no foot touching (the warm start
     /// falling at 0.3 m/s; the trained policy 9–19 ms, the baselines
     /// 6–9 ms: `python -m melp.digit.contacts`, its last column), and
-    /// their phases there are the same with and without it.
+    /// their phases there are the same with and without it. The warm start
+    /// retuned since (`melp.policy.DIGIT_WARM_START`; the one measured here
+    /// is `training/digit-trained/initial_policy.json`) reaches 28 ms at
+    /// 0.2 m/s, falling, with the same phases with and without it.
     pub sustained_deflection: f64,
     pub sustained_time: f64,
     /// Shin-spring compression (rad) below which both legs count as
@@ -214,7 +217,8 @@ pub struct ControllerConfig {
     /// [`com_offset`](crate::layout::RobotLayout::com_offset), measured on
     /// the standing model (−4.7 cm in x, −4.5 cm in z of the base). The
     /// default is the base: from the centre of mass the warm start, tuned
-    /// from the base, falls within 3 s at 0 and 0.1 m/s.
+    /// from the base, falls within 3 s at 0 and 0.1 m/s (the retuned one,
+    /// `melp.policy.DIGIT_WARM_START`, within 2.3–3.2 s at 0–0.3 m/s).
     pub slip_origin: SlipOrigin,
     /// Shortest stance and flight phases (s) before a phase change counts.
     pub min_phase_time: f64,
