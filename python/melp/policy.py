@@ -43,20 +43,21 @@ constants of the controller were tuned) is kept as
 ``training/digit-trained/initial_policy.json``."""
 
 DIGIT_TRAINED = Path(__file__).with_name("policies") / "digit_trained.json"
-"""The shipped policy of the project's ARS runs: stage 7's iteration 120
-(``training/digit-trained-stage7``, kept there as ``snapshots/iteration-0120.json``,
+"""The shipped policy of the project's ARS runs: stage 8's iteration 105
+(``training/digit-trained-stage8``, kept there as ``snapshots/iteration-0105.json``,
 with the run's command, configuration, code version, learning curve and
 resumable checkpoint). It was trained with the controller options
 ``hip_yaw_in_stance = "neutral"`` and ``command_acceleration = 0.1`` (m/s²),
 which its file records (``SparseLinearPolicy.controller_options``; pass them as
-``controller=`` to ``BatchRollout`` or the environment), from stage 5's
-iteration 65, and chosen among the run's snapshots on Table I. Stages 1–4 go
-back to the warm start before :data:`DIGIT_WARM_START`
-(``training/digit-trained/initial_policy.json``) with the ``physical`` mask. In ``python -m
-melp.eval --quick --seeds 3`` it hops perpetually to 0.3 m/s, tracks the
-0 → 90° turn at 0.2 m/s within 0.042 rad RMS, drifts 0.009 m/s at a zero
-command and survives every transfer row; it is still short of the paper's
-trained policy in pitch (21°), the sideways push and the slopes
+``controller=`` to ``BatchRollout`` or the environment), from stage 7's
+iteration 120 with its stance hip pitch's weight on ``x_error`` halved by hand,
+and chosen among the run's snapshots on Table I. Stages 1–4 go back to the warm
+start before :data:`DIGIT_WARM_START` (``training/digit-trained/initial_policy.json``)
+with the ``physical`` mask. In the full ``python -m melp.eval`` (30 s trials,
+3 seeds) it hops perpetually to 0.4 m/s, tracks the 0 → 90° turn at 0.2 m/s
+within 0.041 rad RMS, drifts 0.005 m/s at a zero command, climbs 16° (on 2 seeds
+of 3 at each slope) and survives every transfer row; it is still short of the
+paper's trained policy in pitch (20°), the sideways push and the decline
 (``training/README.md`` says what limits it)."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]
