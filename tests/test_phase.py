@@ -31,6 +31,7 @@ from melp.digit.contacts import (
     phase_agreement,
 )
 from melp.digit.controller import DEFAULT_CONFIG, PAPER_PHASE_DETECTION
+from melp.eval.controllers import resolve_controller
 from melp.hopping import HopOptions, HopWorld
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 from melp.rollout import BatchRollout
@@ -43,16 +44,11 @@ def warm_start_episodes(commands, seconds=SECONDS, controller=None):
     """The warm start, with its controller options under ``controller``, at each
     heading velocity: per command, the phase log, the contact log (both cut at
     the episode's end) and the episode length (s)."""
-    policy = SparseLinearPolicy.load(DIGIT_WARM_START)
+    warm_start = resolve_controller("initial")
     n = len(commands)
-    options = {**policy.controller_options, **(controller or {})}
-    rollout = BatchRollout(nsim=n, max_seconds=seconds, controller=options)
-    result = rollout.run(
-        np.stack([policy.weights] * n),
-        policy.observation_mean,
-        policy.observation_std,
-        commands=[(v, 0.0, 0.0) for v in commands],
-        log=True,
+    options = warm_start.world_options({"max_seconds": seconds, "controller": controller or {}})
+    result = BatchRollout(nsim=n, **options).run(
+        **warm_start.run_arguments(n), commands=[(v, 0.0, 0.0) for v in commands], log=True
     )
     logs = result.logs
     return [

@@ -11,8 +11,9 @@
 //! landing does, and the first warm start at 0.2 m/s touched down in
 //! mid-air 7 times in 11 on the spring alone (`python -m
 //! melp.digit.contacts --paper --controller
-//! training/digit-trained/initial_policy.json`; the one shipped now: once). Liftoff when the hop's point ([`crate::reference::SlipOrigin`])
-//! is back at its touchdown height, rising, and both shin springs are
+//! training/digit-trained/initial_policy.json`; the one shipped now: once).
+//! Liftoff when the hop's point ([`crate::reference::SlipOrigin`]) is back
+//! at its touchdown height, rising, and both shin springs are
 //! unloaded (below `liftoff_deflection`): the paper's test, which also
 //! keeps a short skip of the feet late in a stance inside that stance
 //! rather than starting a new hop. Neither counts before `min_phase_time`
