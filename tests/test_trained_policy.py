@@ -27,7 +27,7 @@ def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_to_0_3_m_per_s_with_re
     x = result.logs["base_position"][:, :, 0]
     steps = round(5.0 / rollout.world.control_dt)
     velocity = (x[-1] - x[-1 - steps]) / 5.0
-    # In place it wanders: -0.068 m/s here, from rest without the evaluation's
+    # In place it wanders: -0.061 m/s here, from rest without the evaluation's
     # initial speed perturbation (its drift, the median of 3 seeds over 30 s: 0.005).
     np.testing.assert_allclose(velocity[0], 0.0, atol=0.08)
     np.testing.assert_allclose(velocity[1:], [c[0] for c in commands[1:]], atol=0.05)
@@ -40,3 +40,19 @@ def test_the_trained_policy_is_the_warm_start_improved_on_its_mask():
     assert np.all(np.isfinite(trained.weights))
     assert not np.array_equal(trained.weights, warm.weights)
     assert np.all(trained.weights[~trained.mask] == 0.0)
+
+
+@pytest.mark.slow
+def test_the_trained_policy_follows_0_1_m_per_s_sideways():
+    policy = SparseLinearPolicy.load(DIGIT_TRAINED)
+    commands = [(0.0, 0.1, 0.0), (0.0, -0.1, 0.0)]
+    rollout = BatchRollout(nsim=2, max_seconds=10.0, controller=policy.controller_options)
+    result = rollout.run(np.stack([policy.weights] * 2), commands=commands, log=True)
+    np.testing.assert_array_equal(result.lengths, rollout.world.max_steps)  # no fall
+    y = result.logs["base_position"][:, :, 1]
+    steps = round(5.0 / rollout.world.control_dt)
+    velocity = (y[-1] - y[-1 - steps]) / 5.0  # m/s, the last 5 s, from MuJoCo
+    # Within melp.eval's 0.05 m/s of the command (its lateral row: +-0.1 m/s): 0.060
+    # and -0.062 m/s here; stage 8's iteration 105, before its hip-roll gain x 5,
+    # moves 0.041 and -0.030 m/s.
+    np.testing.assert_allclose(velocity, [0.1, -0.1], atol=0.05)

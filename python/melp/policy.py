@@ -46,18 +46,22 @@ DIGIT_TRAINED = Path(__file__).with_name("policies") / "digit_trained.json"
 """The shipped policy of the project's ARS runs: stage 8's iteration 105
 (``training/digit-trained-stage8``, kept there as ``snapshots/iteration-0105.json``,
 with the run's command, configuration, code version, learning curve and
-resumable checkpoint). It was trained with the controller options
-``hip_yaw_in_stance = "neutral"`` and ``command_acceleration = 0.1`` (m/s²),
-which its file records (``SparseLinearPolicy.controller_options``; pass them as
-``controller=`` to ``BatchRollout`` or the environment), from stage 7's
-iteration 120 with its stance hip pitch's weight on ``x_error`` halved by hand,
-and chosen among the run's snapshots on Table I. Stages 1–4 go back to the warm
-start before :data:`DIGIT_WARM_START` (``training/digit-trained/initial_policy.json``)
-with the ``physical`` mask. In the full ``python -m melp.eval`` (30 s trials,
-3 seeds) it hops perpetually to 0.4 m/s, tracks the 0 → 90° turn at 0.2 m/s
-within 0.041 rad RMS, drifts 0.005 m/s at a zero command, climbs 16° (on 2 seeds
-of 3 at each slope) and survives every transfer row; it is still short of the
-paper's trained policy in pitch (20°), the sideways push and the decline
+resumable checkpoint) with one weight scaled by hand afterwards: its stance
+hip roll's on ``ydot_error``, × 5, so that it follows lateral commands of
+±0.1 m/s (the same file as ``training/probes/stage8-it105-lateral-gain-5.json``;
+the stage's README gives the one line that makes it). It was trained with the
+controller options ``hip_yaw_in_stance = "neutral"`` and
+``command_acceleration = 0.1`` (m/s²), which its file records
+(``SparseLinearPolicy.controller_options``; pass them as ``controller=`` to
+``BatchRollout`` or the environment), from stage 7's iteration 120 with its
+stance hip pitch's weight on ``x_error`` halved by hand, and chosen among the
+run's snapshots on Table I. Stages 1–4 go back to the warm start before
+:data:`DIGIT_WARM_START` (``training/digit-trained/initial_policy.json``) with
+the ``physical`` mask. In the full ``python -m melp.eval`` (30 s trials,
+3 seeds) it hops perpetually to 0.4 m/s, tracks ±0.1 m/s sideways and the
+0 → 90° turn at 0.2 m/s within 0.036 rad RMS, drifts 0.005 m/s at a zero
+command, climbs 12° and survives every transfer row; it is still short of the
+paper's trained policy in pitch (18°), the sideways push and the decline
 (``training/README.md`` says what limits it)."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]
