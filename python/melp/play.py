@@ -338,11 +338,11 @@ def write_plot(path: Path, logs: dict[str, Any], controller: Controller,
         if targets is not None:
             ax.plot(hops["velocity"], targets[1:], "x", ms=5, color="tab:red",
                     label="policy target x (eq. 10)")  # fmt: skip
+        ax.legend(loc="best", fontsize=8)
     else:
         ax.text(0.5, 0.5, "fewer than two hops", ha="center", transform=ax.transAxes)
     ax.set(xlabel="hop-mean heading velocity (m/s)", ylabel="foot placement x (m)",
            title="Fig. 6: foot placement per hop")  # fmt: skip
-    ax.legend(loc="best", fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
