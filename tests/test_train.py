@@ -116,6 +116,7 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"hip_yaw_in_stance": "twist"}, "hip_yaw_in_stance must be one of"),
         ({"turn_probability": 1.5}, "turn_probability must be in"),
         ({"turn_probability": -0.1}, "turn_probability must be in"),
+        ({"zero_command_probability": 2.0}, "zero_command_probability must be in"),
         ({"command_acceleration": -0.1}, "command_acceleration must be in"),
         ({"command_acceleration": 1e4}, "command_acceleration must be in"),
     ],
@@ -169,6 +170,24 @@ def test_turn_episodes_come_with_their_probability_and_leave_other_runs_alone():
     assert all(e.schedule == "quasi_static_turn"
                for e in training_episodes(config.replace(turn_probability=1.0), 3))  # fmt: skip
     assert evaluation_episodes(turning) == evaluation_episodes(config)
+
+
+def test_zero_command_episodes_hop_in_place_and_leave_other_runs_alone():
+    config = load_config(overrides={"directions": 40, "eval_episodes": 2})
+    mixed = training_episodes(config.replace(zero_command_probability=0.5), 3)
+    plain = training_episodes(config, 3)
+    zero = [e.command == (0.0, 0.0, 0.0) for e in mixed]
+    assert 10 <= sum(zero) <= 30, sum(zero)
+    assert not any(e.command == (0.0, 0.0, 0.0) for e in plain)
+    assert all("ramp" not in e.schedule for e, z in zip(mixed, zero, strict=True) if z)
+    # Drawn only when asked for (runs without it keep their episodes), after an
+    # episode's other draws.
+    assert mixed[0].seed == plain[0].seed
+    assert mixed[0].torque_limit_scale == plain[0].torque_limit_scale
+    assert evaluation_episodes(config.replace(zero_command_probability=0.5)) == \
+        evaluation_episodes(config)  # fmt: skip
+    everything = training_episodes(config.replace(zero_command_probability=1.0), 3)
+    assert all(e.command == (0.0, 0.0, 0.0) for e in everything)
 
 
 def test_each_episode_gets_its_own_torque_limit_and_push():

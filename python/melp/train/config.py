@@ -72,6 +72,7 @@ class TrainConfig:
     velocity_ramp_probability: float
     quasi_static_yaw: bool
     turn_probability: float
+    zero_command_probability: float
     shared_episodes: bool
     obs_noise: float
     randomize_scales: float
@@ -119,6 +120,7 @@ class TrainConfig:
             need(lo <= hi, name, "[lo, hi] with lo <= hi")
         need(0.0 <= self.velocity_ramp_probability <= 1.0, "velocity_ramp_probability", "in [0, 1]")
         need(0.0 <= self.turn_probability <= 1.0, "turn_probability", "in [0, 1]")
+        need(0.0 <= self.zero_command_probability <= 1.0, "zero_command_probability", "in [0, 1]")
         need(self.obs_noise >= 0, "obs_noise", ">= 0")
         need(0.0 <= self.randomize_scales < 1.0, "randomize_scales", "in [0, 1)")
         need(0.0 < self.torque_limit_min <= 1.0, "torque_limit_min", "in (0, 1]")

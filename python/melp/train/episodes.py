@@ -78,6 +78,9 @@ def training_episodes(config: TrainConfig, iteration: int) -> list[Episode]:
         fy = config.push_lateral_max * rng.uniform(-1.0, 1.0)
         # Drawn only when asked for, so that runs without turns keep their episodes.
         turn = config.turn_probability > 0 and rng.random() < config.turn_probability
+        if config.zero_command_probability > 0 and rng.random() < config.zero_command_probability:
+            vx = vy = 0.0  # hop in place: held, no ramp (the yaw schedule is kept)
+            ramp = False
         schedule = _schedule(ramp, config.quasi_static_yaw, turn)
         episodes.append(Episode(float(vx), float(vy), schedule, seed, float(torque),
                                 (float(fx), float(fy), 0.0)))  # fmt: skip
