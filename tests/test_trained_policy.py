@@ -6,16 +6,29 @@ import numpy as np
 import pytest
 
 from melp.policy import DIGIT_TRAINED, DIGIT_WARM_START, SparseLinearPolicy
-from melp.rollout import BatchRollout
+from melp.rollout import BatchRollout, RolloutResult
+
+
+def _hop_10_s(commands: list[tuple[float, float, float]]) -> tuple[BatchRollout, RolloutResult]:
+    """The shipped policy, with its own controller options, 10 s from rest per command."""
+    policy = SparseLinearPolicy.load(DIGIT_TRAINED)
+    rollout = BatchRollout(nsim=len(commands), max_seconds=10.0,
+                           controller=policy.controller_options)  # fmt: skip
+    weights = np.stack([policy.weights] * len(commands))
+    return rollout, rollout.run(weights, commands=commands, log=True)
+
+
+def _last_5_s_velocity(rollout: BatchRollout, result: RolloutResult, axis: int) -> np.ndarray:
+    """Each simulation's mean base velocity (m/s) along world ``axis`` over the last 5 s."""
+    position = result.logs["base_position"][:, :, axis]
+    steps = round(5.0 / rollout.world.control_dt)
+    return (position[-1] - position[-1 - steps]) / 5.0
 
 
 @pytest.mark.slow
 def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_to_0_3_m_per_s_with_real_flights():
-    policy = SparseLinearPolicy.load(DIGIT_TRAINED)
-    weights = policy.weights
     commands = [(0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (0.2, 0.0, 0.0), (0.3, 0.0, 0.0)]
-    rollout = BatchRollout(nsim=4, max_seconds=10.0, controller=policy.controller_options)
-    result = rollout.run(np.stack([weights] * 4), commands=commands, log=True)
+    rollout, result = _hop_10_s(commands)
     assert not result.diverged.any()
     np.testing.assert_array_equal(result.lengths, rollout.world.max_steps)  # no fall
     airborne = ~result.logs["foot_contact"].any(axis=2)  # (T, 4): neither sole down
@@ -24,9 +37,7 @@ def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_to_0_3_m_per_s_with_re
     base_height = result.logs["base_position"][:, :, 2]
     assert base_height.min() > 0.8, base_height.min()
     # It goes where it is told: the base's mean velocity over the last 5 s (from MuJoCo).
-    x = result.logs["base_position"][:, :, 0]
-    steps = round(5.0 / rollout.world.control_dt)
-    velocity = (x[-1] - x[-1 - steps]) / 5.0
+    velocity = _last_5_s_velocity(rollout, result, axis=0)
     # In place it wanders: -0.061 m/s here, from rest without the evaluation's
     # initial speed perturbation (its drift, the median of 3 seeds over 30 s: 0.005).
     np.testing.assert_allclose(velocity[0], 0.0, atol=0.08)
@@ -44,14 +55,9 @@ def test_the_trained_policy_is_the_warm_start_improved_on_its_mask():
 
 @pytest.mark.slow
 def test_the_trained_policy_follows_0_1_m_per_s_sideways():
-    policy = SparseLinearPolicy.load(DIGIT_TRAINED)
-    commands = [(0.0, 0.1, 0.0), (0.0, -0.1, 0.0)]
-    rollout = BatchRollout(nsim=2, max_seconds=10.0, controller=policy.controller_options)
-    result = rollout.run(np.stack([policy.weights] * 2), commands=commands, log=True)
+    rollout, result = _hop_10_s([(0.0, 0.1, 0.0), (0.0, -0.1, 0.0)])
     np.testing.assert_array_equal(result.lengths, rollout.world.max_steps)  # no fall
-    y = result.logs["base_position"][:, :, 1]
-    steps = round(5.0 / rollout.world.control_dt)
-    velocity = (y[-1] - y[-1 - steps]) / 5.0  # m/s, the last 5 s, from MuJoCo
+    velocity = _last_5_s_velocity(rollout, result, axis=1)  # from MuJoCo
     # Within melp.eval's 0.05 m/s of the command (its lateral row: +-0.1 m/s): 0.060
     # and -0.062 m/s here; stage 8's iteration 105, before its hip-roll gain x 5,
     # moves 0.041 and -0.030 m/s.

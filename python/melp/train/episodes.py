@@ -76,7 +76,8 @@ def training_episodes(config: TrainConfig, iteration: int) -> list[Episode]:
         torque = 1.0 - (1.0 - config.torque_limit_min) * rng.random()
         fx = config.push_forward_max * rng.uniform(-1.0, 1.0)
         fy = config.push_lateral_max * rng.uniform(-1.0, 1.0)
-        # Drawn only when asked for, so that runs without turns keep their episodes.
+        # Drawn only when asked for, so that runs without turns or zero-command
+        # episodes keep their episodes.
         turn = config.turn_probability > 0 and rng.random() < config.turn_probability
         if config.zero_command_probability > 0 and rng.random() < config.zero_command_probability:
             vx = vy = 0.0  # hop in place: held, no ramp (the yaw schedule is kept)
