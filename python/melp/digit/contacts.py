@@ -55,7 +55,7 @@ import argparse
 import dataclasses
 import math
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -305,18 +305,26 @@ def agreement_table(commands: list[float], seconds: float, controller: str = "in
     return "\n".join(rows)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m melp.digit.contacts", description=(
-        "Phase agreement, false touchdowns and touchdown delay of a controller."))  # fmt: skip
-    parser.add_argument("--commands", default="0,0.1,0.2,0.3",
+def diagnostic_parser(prog: str, description: str, commands: str,
+                      controller: str) -> argparse.ArgumentParser:  # fmt: skip
+    """The options the diagnostics of ``melp.digit`` share: ``--commands``
+    (heading velocities, m/s), ``--seconds`` and ``--controller``, with these
+    defaults; :func:`run_diagnostic` checks them."""
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser.add_argument("--commands", default=commands,
                         help="heading velocities, m/s (default: %(default)s)")  # fmt: skip
     parser.add_argument("--seconds", type=float, default=15.0,
                         help="episode length, s (default: %(default)s)")  # fmt: skip
-    parser.add_argument("--controller", default="initial",
+    parser.add_argument("--controller", default=controller,
                         help="initial (the warm start), trained, raibert, slip or a policy "
                              "PATH.json (default: %(default)s)")  # fmt: skip
-    parser.add_argument("--paper", action="store_true",
-                        help="the paper's phase detection (PAPER_PHASE_DETECTION)")  # fmt: skip
+    return parser
+
+
+def run_diagnostic(parser: argparse.ArgumentParser, argv: list[str] | None,
+                   table: Callable[[argparse.Namespace, list[float]], str]) -> int:  # fmt: skip
+    """Prints ``table(args, commands)`` for the parsed ``argv``; bad input (and
+    any ``ValueError`` of the table) is one line on stderr and exit code 2."""
     args = parser.parse_args(argv)
     try:
         commands = [float(v) for v in args.commands.split(",")]
@@ -329,15 +337,28 @@ def main(argv: list[str] | None = None) -> int:
     if not (math.isfinite(args.seconds) and args.seconds > 0):
         print(f"error: --seconds must be a positive number, got {args.seconds}", file=sys.stderr)
         return 2
-    from melp.digit.controller import PAPER_PHASE_DETECTION
-
-    config = PAPER_PHASE_DETECTION if args.paper else {}
     try:
-        print(agreement_table(commands, args.seconds, args.controller, config))
+        print(table(args, commands))
     except ValueError as error:
         print(f"error: {str(error).splitlines()[0]}", file=sys.stderr)
         return 2
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = diagnostic_parser("python -m melp.digit.contacts",
+                               "Phase agreement, false touchdowns and touchdown delay of a "
+                               "controller.", "0,0.1,0.2,0.3", "initial")  # fmt: skip
+    parser.add_argument("--paper", action="store_true",
+                        help="the paper's phase detection (PAPER_PHASE_DETECTION)")  # fmt: skip
+
+    def table(args: argparse.Namespace, commands: list[float]) -> str:
+        from melp.digit.controller import PAPER_PHASE_DETECTION
+
+        config = PAPER_PHASE_DETECTION if args.paper else {}
+        return agreement_table(commands, args.seconds, args.controller, config)
+
+    return run_diagnostic(parser, argv, table)
 
 
 if __name__ == "__main__":
