@@ -308,6 +308,26 @@ def test_standing_state_closes_the_chains_and_sets_both_feet_flat_on_the_ground(
     assert np.all((low <= angles) & (angles <= high))
 
 
+@pytest.mark.parametrize("slope_deg", [-12.0, -8.0, 8.0, 16.0])
+def test_on_a_slope_the_standing_state_touches_the_ground_without_sinking_into_it(
+    slope_deg: float,
+) -> None:
+    """The start used to put the lowest foot point at z = 0 on every terrain:
+    12–36 mm inside the slopes of ±8° and −12°, which MuJoCo then threw the
+    robot out of."""
+    from melp.hopping import HopOptions, HopWorld
+
+    world = HopWorld(HopOptions.from_kwargs(terrain="slope", slope_deg=slope_deg))
+    model, data = world.model, mujoco.MjData(world.model)
+    data.qpos[:] = world.initial_qpos
+    mujoco.mj_forward(model, data)
+    distances = [contact.dist for contact in data.contact[: data.ncon]]
+    assert min(distances, default=0.0) > -1e-9, distances  # nothing inside the slope
+    flat_qpos, _ = standing_state(load_model())
+    assert np.array_equal(world.initial_qpos[7:], flat_qpos[7:])  # the same pose, raised
+    assert 0.0 < world.initial_qpos[2] - flat_qpos[2] < 0.05
+
+
 # --- hopping features ------------------------------------------------------------
 
 

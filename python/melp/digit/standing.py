@@ -5,7 +5,9 @@ fix the motor joints, shin springs, tarsi and toe joints, but leave the closed
 chains open: the achilles, toe-A and toe-B rods (ball joints), the heel springs
 and the toe motors must be solved so that every ``connect`` constraint holds.
 :func:`standing_state` does that by Gauss-Newton on the constraint residual,
-then lowers the upright base until the lowest foot point touches z = 0.
+then lowers the upright base until the lowest foot point touches the ground:
+the floor plane (``ground``), level or sloped by a terrain, or z = 0 in a model
+without one.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import mujoco
 import numpy as np
 
 from . import figures as fig
-from .model import BASE_BODY, FOOT_BODIES
+from .model import BASE_BODY, FLOOR_GEOM, FOOT_BODIES
 
 CHAIN_TOLERANCE = 1e-10  # m, Gauss-Newton stops below this residual
 
@@ -139,8 +141,12 @@ def close_chains(model: mujoco.MjModel, qpos: np.ndarray, max_iter: int = 50) ->
     return solve_chains(model, qpos, free, constraints, max_iter)
 
 
-def lowest_foot_point(model: mujoco.MjModel, data: mujoco.MjData) -> float:
-    """Height (m, world z) of the lowest point of the foot collision boxes."""
+def lowest_foot_point(
+    model: mujoco.MjModel, data: mujoco.MjData, normal: np.ndarray | None = None
+) -> float:
+    """Height (m) of the lowest point of the foot collision boxes along the unit
+    ``normal`` (default: world z), from the kinematics in ``data``."""
+    up = np.array([0.0, 0.0, 1.0]) if normal is None else np.asarray(normal, dtype=np.float64)
     feet = [model.body(name).id for name in FOOT_BODIES.values()]
     lowest = np.inf
     for g in range(model.ngeom):
@@ -149,10 +155,21 @@ def lowest_foot_point(model: mujoco.MjModel, data: mujoco.MjData) -> float:
             continue
         if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX:
             raise ValueError(f"foot geom {g} is not a box")
-        # box support point in -z: centre minus the half-extents projected on z
-        z_axis_reach = np.abs(data.geom_xmat[g].reshape(3, 3)[2]) @ model.geom_size[g]
-        lowest = min(lowest, data.geom_xpos[g, 2] - z_axis_reach)
+        # box support point along -up: centre minus the half-extents projected on up
+        reach = np.abs(up @ data.geom_xmat[g].reshape(3, 3)) @ model.geom_size[g]
+        lowest = min(lowest, up @ data.geom_xpos[g] - reach)
     return float(lowest)
+
+
+def ground_plane(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, float]:
+    """The floor plane ``ground`` as (unit normal, offset): the points ``p`` with
+    ``normal @ p == offset``, world frame; z = 0 where the model has none."""
+    try:
+        floor = model.geom(FLOOR_GEOM).id
+    except KeyError:
+        return np.array([0.0, 0.0, 1.0]), 0.0
+    normal = data.geom_xmat[floor].reshape(3, 3)[:, 2].copy()
+    return normal, float(normal @ data.geom_xpos[floor])
 
 
 def standing_state(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
@@ -160,7 +177,10 @@ def standing_state(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
 
     The base is upright at the origin, joints at the nominal standing angles,
     the closed chains solved (gap < 1e-10 m), and the base height chosen so
-    the lowest foot point is at z = 0. qvel is zero.
+    the lowest foot point touches the floor plane (:func:`ground_plane`). On a
+    slope the soles stay level, one edge of each on the slope; before, the
+    lowest point was put at z = 0 on every terrain, 12–36 mm inside the
+    slopes of ±8° to −12°. qvel is zero.
     """
     qpos = model.qpos0.copy()
     base_joint = model.body(BASE_BODY).jntadr[0]
@@ -173,5 +193,6 @@ def standing_state(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
     data = mujoco.MjData(model)
     data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
-    qpos[adr + 2] -= lowest_foot_point(model, data)
+    normal, offset = ground_plane(model, data)
+    qpos[adr + 2] -= (lowest_foot_point(model, data, normal) - offset) / normal[2]
     return qpos, np.zeros(model.nv)

@@ -4,8 +4,9 @@
     apply_terrain(spec, "slope", slope_deg=5)
     model = spec.compile()
 
-All terrains keep the ground at z = 0 under the start position (the origin),
-so the standing state of :func:`melp.digit.standing_state` stands on them.
+All terrains keep the ground at z = 0 under the start position (the origin);
+the standing state of :func:`melp.digit.standing_state` stands on the floor
+plane (on a slope: the soles level, the lowest edge of each on the slope).
 The robot hops along +x.
 
 | terrain | what                                                                |

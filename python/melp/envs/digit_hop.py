@@ -74,8 +74,9 @@ class DigitHopEnv(gym.Env):
     ``reward_weights``, ``flight_reward``).
 
     ## Starting State
-    Standing on the nominal joint angles with the closed chains solved, feet flat
-    on the ground, at rest; the start counts as a touchdown (a SLIP hop is planned).
+    Standing on the nominal joint angles with the closed chains solved, soles level
+    and touching the ground (on a slope, the lowest edge of each on it), at rest;
+    the start counts as a touchdown (a SLIP hop is planned).
 
     ## Episode End
     Terminated when |roll| or |pitch| > 0.6 rad (``max_tilt``), when the base is
