@@ -233,12 +233,19 @@ def _runs(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
 
 
+def flight_spells(contact: np.ndarray, min_flight: int) -> tuple[np.ndarray, np.ndarray]:
+    """The first step and the landing step (the first contact after it) of each
+    spell of at least ``min_flight`` steps without contact (``contact``: (T,)
+    bool) that ends in a landing."""
+    starts, ends = _runs(~contact)  # ends: the first contact after the spell
+    long = (ends - starts >= min_flight) & (ends < len(contact))
+    return starts[long], ends[long]
+
+
 def _landings(contact: np.ndarray, min_flight: int) -> np.ndarray:
     """Steps of first contact after a spell of at least ``min_flight`` steps
     without contact."""
-    starts, ends = _runs(~contact)  # ends: the first contact after the spell
-    long = (ends - starts >= min_flight) & (ends < len(contact))
-    return ends[long]
+    return flight_spells(contact, min_flight)[1]
 
 
 def longest_airborne_compression(compression: np.ndarray, touching: np.ndarray,

@@ -44,7 +44,7 @@ import sys
 import mujoco
 import numpy as np
 
-from .contacts import diagnostic_parser, run_diagnostic
+from .contacts import diagnostic_parser, flight_spells, run_diagnostic
 from .model import BASE_BODY
 
 
@@ -109,17 +109,11 @@ def flight_pitch(logs: dict, model: mujoco.MjModel, dt: float, sim: int = 0,
         raise ValueError(f"sim must be in [0, {nsim}), got {sim}")
 
     qpos, qvel = logs["qpos"][:length, sim], logs["qvel"][:length, sim]
-    aloft = ~np.asarray(logs["foot_contact"][:length, sim]).any(axis=1)
+    touching = np.asarray(logs["foot_contact"][:length, sim]).any(axis=1)
     attitude = attitude_from_quaternion(qpos[:, 3:7])
-    changes = np.flatnonzero(np.diff(aloft.astype(np.int8))) + 1
-    starts = [k for k in changes if aloft[k]]
     rows = []
-    for start in starts:
-        ends = changes[changes > start]
-        if not ends.size:
-            break
-        end = int(ends[0])  # the first step touching again
-        if (end - start) * dt < min_flight_s or start * dt < settle_s:
+    for start, end in zip(*flight_spells(touching, round(min_flight_s / dt)), strict=True):
+        if start * dt < settle_s:
             continue
         momentum = angular_momentum(model, qpos[start], qvel[start])
         yaw = attitude[start, 2]
