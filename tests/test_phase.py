@@ -429,3 +429,30 @@ def test_bad_command_accelerations_are_refused_by_name(rate) -> None:
 
     with pytest.raises(ValueError, match="command_acceleration"):
         controller_config({"command_acceleration": rate})
+
+
+def test_a_flight_foot_lift_raises_the_soles_in_flight() -> None:
+    """``flight_foot_lift`` raises the flight's sole target mid-flight (the Rust
+    tests check its profile): the shipped policy's soles, in MuJoCo, clear the
+    ground higher in each hop in place; 0, the default, is the paper's flight."""
+    from melp.eval.controllers import resolve_controller
+    from melp.eval.metrics import EvalConfig, hops
+    from melp.eval.trials import Trial, run_trials
+
+    config = EvalConfig(seconds=5.0, window=3.0)
+    clearance = {}
+    for lift in (0.0, 0.05):
+        (record,) = run_trials(resolve_controller("trained"), [Trial.make()], seconds=5.0,
+                               base_options={"controller": {"flight_foot_lift": lift}},
+                               progress=None)  # fmt: skip
+        assert not record.fell
+        clearance[lift] = float(np.median(hops(record, config).clearance))
+    assert clearance[0.05] > clearance[0.0] + 0.01, clearance
+
+
+@pytest.mark.parametrize("lift", [-0.01, float("nan"), float("inf"), 0.5])
+def test_bad_flight_foot_lifts_are_refused_by_name(lift) -> None:
+    from melp.digit.controller import controller_config
+
+    with pytest.raises(ValueError, match="flight_foot_lift"):
+        controller_config({"flight_foot_lift": lift})

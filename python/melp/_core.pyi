@@ -335,6 +335,8 @@ MAX_CONTROL_DT: float
 """Longest control period (s)."""
 MAX_COMMAND_ACCELERATION: float
 """Largest controller option ``command_acceleration`` (m/s²)."""
+MAX_FLIGHT_FOOT_LIFT: float
+"""Largest controller option ``flight_foot_lift`` (m)."""
 MAX_ANKLE_DEGREE: int
 """Highest total degree of the ankle polynomial."""
 

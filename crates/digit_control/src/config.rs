@@ -25,6 +25,10 @@ pub const MAX_JUMP_HEIGHT: f64 = 1.0;
 /// law follows is then a step, as with 0.
 pub const MAX_COMMAND_ACCELERATION: f64 = 1e3;
 
+/// Largest `flight_foot_lift` (m): 0.3 m, about a third of the leg; higher
+/// would ask the leg's inverse kinematics for a crouch it cannot reach.
+pub const MAX_FLIGHT_FOOT_LIFT: f64 = 0.3;
+
 /// `Ok(())` when `value` is finite and in `[lo, hi]`.
 pub(crate) fn within(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<()> {
     if value.is_finite() && (lo..=hi).contains(&value) {
@@ -92,6 +96,13 @@ pub struct ControllerConfig {
     pub foot_scale: [f64; 3],
     /// `Y_f^off`, `Z_f^off` (m), eqs. (11)–(12).
     pub foot_offset: [f64; 2],
+    /// Flight: the sole target raised above `Z_f^off` by this height (m) at
+    /// mid-flight, `flight_foot_lift · sin²(π t / T)` over the planned
+    /// flight time `T` (0 at liftoff and at the planned touchdown, at rest
+    /// relative to the base at both), so that the feet clear a step's edge
+    /// on their way forward. 0 (the default): the paper's eq. (12), `z`
+    /// held at `Z_f^off`. At most [`MAX_FLIGHT_FOOT_LIFT`].
+    pub flight_foot_lift: f64,
     /// `Q_ap^off`, `Q_ar^off` (rad), eqs. (8)–(9). The paper's 0.04 and
     /// 0.366 rad belong to the hardware's joint zeros; in this model toe
     /// pitch and roll are 0 with the foot in its assembly pose, so 0.
@@ -249,6 +260,7 @@ impl Default for ControllerConfig {
             torque_scale_v: [10.0, 10.0, 20.0],
             foot_scale: [20.0, 10.0, 20.0],
             foot_offset: [0.1, -1.0],
+            flight_foot_lift: 0.0,
             ankle_offset: [0.0, 0.0],
             leg_kp: [300.0, 300.0, 300.0],
             leg_kd: [8.0, 8.0, 8.0],
@@ -339,6 +351,12 @@ impl ControllerConfig {
         }
         finite("airborne_sole_speed", &[self.airborne_sole_speed])?;
         within("airborne_time", self.airborne_time, 0.0, 1.0)?;
+        within(
+            "flight_foot_lift",
+            self.flight_foot_lift,
+            0.0,
+            MAX_FLIGHT_FOOT_LIFT,
+        )?;
         within(
             "command_acceleration",
             self.command_acceleration,

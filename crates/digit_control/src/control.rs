@@ -300,6 +300,42 @@ mod tests {
     }
 
     #[test]
+    fn a_flight_foot_lift_changes_the_flight_controls_only_before_the_planned_touchdown() {
+        let flight_controls = |flight_foot_lift: f64| {
+            let config = ControllerConfig {
+                flight_foot_lift,
+                ..Default::default()
+            };
+            let mut c = crate::testing::controller_with(config, 1);
+            let (q, mut v) = standing();
+            start(&mut c, &[&q], &[&v], &[Command::default()]);
+            v[2] = 0.5;
+            let a = action(&[(9, 0.004), (11, 0.001)]);
+            (0..400)
+                .map(|_| {
+                    let phase = observe1(&mut c, &q, &v).phase;
+                    (phase, c.act(&a).unwrap())
+                })
+                .collect::<Vec<_>>()
+        };
+        let (level, lifted) = (flight_controls(0.0), flight_controls(0.05));
+        let changed: Vec<_> = level.iter().zip(&lifted).filter(|(l, m)| l != m).collect();
+        assert!(
+            changed.len() > 50,
+            "{} control steps changed",
+            changed.len()
+        );
+        assert!(changed.iter().all(|(l, _)| l.0 == Phase::Flight));
+        // Past the planned touchdown the same target (the inverse
+        // kinematics, started from another guess, within its tolerance).
+        let (l, m) = (level.last().unwrap(), lifted.last().unwrap());
+        assert_eq!(l.0, m.0);
+        for (a, b) in l.1.iter().zip(&m.1) {
+            assert!((a - b).abs() < 1e-3, "{a} vs {b}");
+        }
+    }
+
+    #[test]
     fn ended_simulations_get_zero_controls() {
         let mut c = controller(2);
         let (q, v) = standing();

@@ -1,6 +1,7 @@
 //! The flight law of one leg: a foot trajectory in the heading frame
 //! (eqs. 10–12: x moves linearly from its liftoff position to the policy's
-//! placement over the planned flight time, y and z held at their offsets),
+//! placement over the planned flight time, y and z held at their offsets,
+//! z optionally lifted mid-flight by `flight_foot_lift`),
 //! the leg's inverse kinematics to reach it, and joint PD of hip roll, hip
 //! pitch and knee toward the solution. The ankles are passive. In the left
 //! leg's convention.
@@ -43,7 +44,8 @@ pub(crate) fn torques(
         (sf[0] * a[9] - start) * t / flight_time + start + sf[1] * a[10]
     };
     let y = sf[2] * a[11] + config.foot_offset[0];
-    let target_heading = [x, y, config.foot_offset[1]];
+    let z = config.foot_offset[1] + foot_lift(config.flight_foot_lift, t, flight_time);
+    let target_heading = [x, y, z];
     track_foot(
         config,
         legs,
@@ -56,6 +58,17 @@ pub(crate) fn torques(
         qd,
         torques,
     );
+}
+
+/// How far (m) the sole target is raised above `Z_f^off` at `t` (s) into
+/// a flight planned to last `flight_time` (s): `lift · sin²(π t / T)`, 0 at
+/// both ends, with no rate there, and 0 past the planned touchdown.
+pub(crate) fn foot_lift(lift: f64, t: f64, flight_time: f64) -> f64 {
+    if (0.0..flight_time).contains(&t) {
+        lift * (std::f64::consts::PI * t / flight_time).sin().powi(2)
+    } else {
+        0.0
+    }
 }
 
 /// Writes the torques of motor slots 0 (hip roll), 2 (hip pitch) and 3
@@ -87,5 +100,26 @@ pub(crate) fn track_foot(
     // Motor slots 0, 2, 3 drive joints 0, 2, 3 (hip roll, hip pitch, knee).
     for (k, j) in [HIP_ROLL, HIP_PITCH, KNEE].into_iter().enumerate() {
         torques[j] = config.leg_kp[k] * (desired[j] - q[j]) - config.leg_kd[k] * qd[j];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::foot_lift;
+
+    #[test]
+    fn the_foot_lift_peaks_mid_flight_and_is_zero_at_liftoff_and_at_touchdown() {
+        let (lift, flight_time) = (0.05, 0.2);
+        assert_eq!(foot_lift(lift, 0.0, flight_time), 0.0);
+        assert!((foot_lift(lift, 0.1, flight_time) - lift).abs() < 1e-15);
+        assert!((foot_lift(lift, 0.05, flight_time) - lift / 2.0).abs() < 1e-15);
+        assert!(foot_lift(lift, 0.2 - 1e-9, flight_time) < 1e-15);
+        for late in [0.2, 0.3, 10.0] {
+            assert_eq!(foot_lift(lift, late, flight_time), 0.0, "t = {late}");
+        }
+        // At rest relative to the base at both ends: sin² has no slope there.
+        let h = 1e-6;
+        assert!(foot_lift(lift, h, flight_time) / h < 1e-4);
+        assert_eq!(foot_lift(0.0, 0.1, flight_time), 0.0, "no lift: eq. (12)");
     }
 }

@@ -31,7 +31,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-from melp._core import MAX_COMMAND_ACCELERATION
+from melp._core import MAX_COMMAND_ACCELERATION, MAX_FLIGHT_FOOT_LIFT
 from melp.digit.controller import DEFAULT_CONFIG as DEFAULT_CONTROLLER
 from melp.digit.controller import HIP_YAW_IN_STANCE
 from melp.digit.terrain import TERRAINS
@@ -87,6 +87,7 @@ class TrainConfig:
     reward_weights: tuple[float, float, float, float]
     hip_yaw_in_stance: str
     command_acceleration: float
+    flight_foot_lift: float
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -141,6 +142,8 @@ class TrainConfig:
              f"one of {HIP_YAW_IN_STANCE}")  # fmt: skip
         need(0.0 <= self.command_acceleration <= MAX_COMMAND_ACCELERATION, "command_acceleration",
              f"in [0, {MAX_COMMAND_ACCELERATION:g}] m/s^2 (0: none)")  # fmt: skip
+        need(0.0 <= self.flight_foot_lift <= MAX_FLIGHT_FOOT_LIFT, "flight_foot_lift",
+             f"in [0, {MAX_FLIGHT_FOOT_LIFT:g}] m (0: none)")  # fmt: skip
         for name in ("initial_policy", "model_path"):
             path = getattr(self, name)
             need(path == "" or Path(path).is_file(), name, '"" or an existing file')
@@ -175,7 +178,8 @@ class TrainConfig:
         what its policy files record (``SparseLinearPolicy.controller_options``) and
         ``melp.eval``/``melp.play`` then run them with."""
         options = {"hip_yaw_in_stance": self.hip_yaw_in_stance,
-                   "command_acceleration": self.command_acceleration}  # fmt: skip
+                   "command_acceleration": self.command_acceleration,
+                   "flight_foot_lift": self.flight_foot_lift}  # fmt: skip
         return {k: v for k, v in options.items() if v != DEFAULT_CONTROLLER[k]}
 
     @property
