@@ -46,12 +46,16 @@ DIGIT_TRAINED = Path(__file__).with_name("policies") / "digit_trained.json"
 """The shipped policy of the project's ARS runs: stage 8's iteration 105
 (``training/digit-trained-stage8``, kept there as ``snapshots/iteration-0105.json``,
 with the run's command, configuration, code version, learning curve and
-resumable checkpoint) with one weight scaled by hand afterwards: its stance
-hip roll's on ``ydot_error``, × 5, so that it follows lateral commands of
-±0.1 m/s (the same file as ``training/probes/stage8-it105-lateral-gain-5.json``;
-the stage's README gives the one line that makes it). It was trained with the
-controller options ``hip_yaw_in_stance = "neutral"`` and
-``command_acceleration = 0.1`` (m/s²), which its file records
+resumable checkpoint) with edits by hand afterwards: its stance hip roll's
+weight on ``ydot_error`` × 5, so that it follows lateral commands of ±0.1 m/s
+(``training/probes/stage8-it105-lateral-gain-5.json``), then its feet lifted in
+flight (the controller option ``flight_foot_lift = 0.04`` m), which halves the
+torso's pitch, with its ``foot_x`` placement retuned for the lift (bias
++0.0012, the weight on ``nominal_foot_x`` × 0.95); the same file as
+``training/probes/stage8-it105-lateral-gain-5-foot-lift.json``, and the README
+gives the one line that makes it. It was trained with the controller options
+``hip_yaw_in_stance = "neutral"`` and ``command_acceleration = 0.1`` (m/s²),
+which its file records with ``flight_foot_lift``
 (``SparseLinearPolicy.controller_options``; pass them as ``controller=`` to
 ``BatchRollout`` or the environment), from stage 7's iteration 120 with its
 stance hip pitch's weight on ``x_error`` halved by hand, and chosen among the
@@ -59,9 +63,9 @@ run's snapshots on Table I. Stages 1–4 go back to the warm start before
 :data:`DIGIT_WARM_START` (``training/digit-trained/initial_policy.json``) with
 the ``physical`` mask. In the full ``python -m melp.eval`` (30 s trials,
 3 seeds) it hops perpetually to 0.4 m/s, tracks ±0.1 m/s sideways and the
-0 → 90° turn at 0.2 m/s within 0.036 rad RMS, drifts 0.005 m/s at a zero
-command, climbs 12° and survives every transfer row; it is still short of the
-paper's trained policy in pitch (18°), the sideways push and the decline
-(``training/README.md`` says what limits it)."""
+0 → 90° turn at 0.2 m/s within 0.035 rad RMS, drifts 0.003 m/s at a zero
+command, climbs 12°, descends 10° and survives every transfer row; it is still
+short of the paper's trained policy in pitch (9.7°), the sideways push and the
+step (``training/README.md`` says what limits it)."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]
