@@ -435,7 +435,6 @@ def test_a_flight_foot_lift_raises_the_soles_in_flight() -> None:
     """``flight_foot_lift`` raises the flight's sole target mid-flight (the Rust
     tests check its profile): the shipped policy's soles, in MuJoCo, clear the
     ground higher in each hop in place; 0, the default, is the paper's flight."""
-    from melp.eval.controllers import resolve_controller
     from melp.eval.metrics import EvalConfig, hops
     from melp.eval.trials import Trial, run_trials
 

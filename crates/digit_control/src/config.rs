@@ -99,8 +99,8 @@ pub struct ControllerConfig {
     /// Flight: the sole target raised above `Z_f^off` by this height (m) at
     /// mid-flight, `flight_foot_lift · sin²(π t / T)` over the planned
     /// flight time `T` (0 at liftoff and at the planned touchdown, at rest
-    /// relative to the base at both), so that the feet clear a step's edge
-    /// on their way forward. 0 (the default): the paper's eq. (12), `z`
+    /// relative to the base at both), so that the feet clear the ground by
+    /// more than the base rises. 0 (the default): the paper's eq. (12), `z`
     /// held at `Z_f^off`. At most [`MAX_FLIGHT_FOOT_LIFT`].
     pub flight_foot_lift: f64,
     /// `Q_ap^off`, `Q_ar^off` (rad), eqs. (8)–(9). The paper's 0.04 and
