@@ -449,6 +449,27 @@ def test_a_flight_foot_lift_raises_the_soles_in_flight() -> None:
     assert clearance[0.05] > clearance[0.0] + 0.01, clearance
 
 
+def test_stiffer_flight_hip_roll_gains_narrow_the_torso_roll() -> None:
+    """The shipped policy's flight hip-roll PD (``leg_kp``, ``leg_kd``: 1500 N m/rad
+    and 20 N m s/rad, in its file's controller options) keeps its torso's roll
+    within the paper's +-1 deg, in MuJoCo, where the controller's default gains
+    (300 and 8 on every leg joint) let it roll past 1 deg (measured: 0.33 and
+    0.53 deg against 1.25 and 1.93 deg, 5 s at 0 and 0.2 m/s, after the first second)."""
+    from melp.eval.trials import Trial, run_trials
+
+    controller = resolve_controller("trained")
+    assert controller.policy.controller_options["leg_kp"] == [1500.0, 300.0, 300.0]
+    default = {"leg_kp": DEFAULT_CONFIG["leg_kp"], "leg_kd": DEFAULT_CONFIG["leg_kd"]}
+    peaks = {}
+    for name, options in (("own", None), ("default", {"controller": default})):
+        records = run_trials(controller, [Trial.make((v, 0.0, 0.0)) for v in (0.0, 0.2)],
+                             seconds=5.0, base_options=options, progress=None)  # fmt: skip
+        assert not any(r.fell for r in records), name
+        peaks[name] = [np.degrees(np.abs(r.attitude[round(1.0 / r.dt) : r.steps, 0]).max())
+                       for r in records]  # fmt: skip
+    assert max(peaks["own"]) < 1.0 < min(peaks["default"]), peaks
+
+
 @pytest.mark.parametrize("lift", [-0.01, float("nan"), float("inf"), 0.5])
 def test_bad_flight_foot_lifts_are_refused_by_name(lift) -> None:
     from melp.digit.controller import controller_config

@@ -119,6 +119,9 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"zero_command_probability": 2.0}, "zero_command_probability must be in"),
         ({"command_acceleration": -0.1}, "command_acceleration must be in"),
         ({"command_acceleration": 1e4}, "command_acceleration must be in"),
+        ({"leg_kp": [1500.0, 300.0]}, "leg_kp must be three numbers"),
+        ({"leg_kd": [20.0, 0.0, 8.0]}, "leg_kd must be three numbers > 0"),
+        ({"leg_kp": [1500.0, float("inf"), 300.0]}, "leg_kp must be finite"),
     ],
 )
 def test_bad_config_values_are_value_errors_naming_the_key(values, match):
@@ -245,8 +248,10 @@ def test_training_rollouts_score_with_the_configured_reward_weights():
 
 
 @pytest.mark.parametrize(
-    "option", [{"hip_yaw_in_stance": "neutral"}, {"command_acceleration": 0.1}],
-    ids=["hip_yaw_in_stance", "command_acceleration"],
+    "option",
+    [{"hip_yaw_in_stance": "neutral"}, {"command_acceleration": 0.1},
+     {"leg_kp": [1500.0, 300.0, 300.0], "leg_kd": [20.0, 8.0, 8.0]}],
+    ids=["hip_yaw_in_stance", "command_acceleration", "leg_gains"],
 )  # fmt: skip
 def test_the_controller_options_reach_the_rollouts_and_the_run_s_policy_files(option):
     default, changed = tiny_config(), tiny_config(**option)
@@ -254,8 +259,8 @@ def test_the_controller_options_reach_the_rollouts_and_the_run_s_policy_files(op
     assert policy_of(initial_checkpoint(default)).controller_options == {}
     assert changed.controller_options == option
     rollout = EpisodeRollout(changed)
-    [(name, value)] = option.items()
-    assert rollout.world.options.controller[name] == value
+    for name, value in option.items():
+        assert rollout.world.options.controller[name] == value
     policy = policy_of(initial_checkpoint(changed))
     assert policy.controller_options == option
     assert SparseLinearPolicy.from_json(policy.to_json()) == policy

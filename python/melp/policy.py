@@ -51,21 +51,28 @@ weight on ``ydot_error`` × 5, so that it follows lateral commands of ±0.1 m/s
 (``training/probes/stage8-it105-lateral-gain-5.json``), then its feet lifted in
 flight (the controller option ``flight_foot_lift = 0.04`` m), which halves the
 torso's pitch, with its ``foot_x`` placement retuned for the lift (bias
-+0.0012, the weight on ``nominal_foot_x`` × 0.95); the same file as
-``training/probes/stage8-it105-lateral-gain-5-foot-lift.json``, and the README
-gives the one line that makes it. It was trained with the controller options
-``hip_yaw_in_stance = "neutral"`` and ``command_acceleration = 0.1`` (m/s²),
-which its file records with ``flight_foot_lift``
++0.0012, the weight on ``nominal_foot_x`` × 0.95;
+``training/probes/stage8-it105-lateral-gain-5-foot-lift.json``), then its hip
+roll held stiffer in flight (the controller options ``leg_kp = [1500, 300, 300]``
+N m/rad and ``leg_kd = [20, 8, 8]`` N m s/rad, against 300 and 8 on every leg
+joint), which keeps the torso's roll within ±1°; the same file as
+``training/probes/stage8-it105-lateral-gain-5-foot-lift-flight-hip-roll.json``,
+and the README gives the one lines that make them. It was trained with the
+controller options ``hip_yaw_in_stance = "neutral"`` and
+``command_acceleration = 0.1`` (m/s²), which its file records with
+``flight_foot_lift``, ``leg_kp`` and ``leg_kd``
 (``SparseLinearPolicy.controller_options``; pass them as ``controller=`` to
 ``BatchRollout`` or the environment), from stage 7's iteration 120 with its
 stance hip pitch's weight on ``x_error`` halved by hand, and chosen among the
 run's snapshots on Table I. Stages 1–4 go back to the warm start before
 :data:`DIGIT_WARM_START` (``training/digit-trained/initial_policy.json``) with
 the ``physical`` mask. In the full ``python -m melp.eval`` (30 s trials,
-3 seeds) it hops perpetually to 0.4 m/s, tracks ±0.1 m/s sideways and the
-0 → 90° turn at 0.2 m/s within 0.035 rad RMS, drifts 0.003 m/s at a zero
-command, climbs 12°, descends 10° and survives every transfer row; it is still
-short of the paper's trained policy in pitch (9.7°), the sideways push and the
-step (``training/README.md`` says what limits it)."""
+3 seeds) it hops perpetually to 0.45 m/s, tracks ±0.1 m/s sideways and the
+0 → 90° turn at 0.2 m/s within 0.034 rad RMS, drifts 0.004 m/s at a zero
+command, climbs 12°, descends 10°, keeps its torso's roll within
+(−0.66°, 0.67°) and its yaw within (−0.43°, 0.94°), and survives every
+transfer row; it is still short of the paper's trained policy in speed, pitch
+(9.8°), the sideways push, the decline and the step (``training/README.md``
+says what limits it)."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]

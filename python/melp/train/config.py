@@ -88,6 +88,8 @@ class TrainConfig:
     hip_yaw_in_stance: str
     command_acceleration: float
     flight_foot_lift: float
+    leg_kp: tuple[float, float, float]
+    leg_kd: tuple[float, float, float]
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -144,6 +146,9 @@ class TrainConfig:
              f"in [0, {MAX_COMMAND_ACCELERATION:g}] m/s^2 (0: none)")  # fmt: skip
         need(0.0 <= self.flight_foot_lift <= MAX_FLIGHT_FOOT_LIFT, "flight_foot_lift",
              f"in [0, {MAX_FLIGHT_FOOT_LIFT:g}] m (0: none)")  # fmt: skip
+        for name in ("leg_kp", "leg_kd"):
+            need(all(g > 0 for g in getattr(self, name)), name,
+                 "three numbers > 0 (hip roll, hip pitch, knee)")  # fmt: skip
         for name in ("initial_policy", "model_path"):
             path = getattr(self, name)
             need(path == "" or Path(path).is_file(), name, '"" or an existing file')
@@ -179,7 +184,8 @@ class TrainConfig:
         ``melp.eval``/``melp.play`` then run them with."""
         options = {"hip_yaw_in_stance": self.hip_yaw_in_stance,
                    "command_acceleration": self.command_acceleration,
-                   "flight_foot_lift": self.flight_foot_lift}  # fmt: skip
+                   "flight_foot_lift": self.flight_foot_lift,
+                   "leg_kp": list(self.leg_kp), "leg_kd": list(self.leg_kd)}  # fmt: skip
         return {k: v for k, v in options.items() if v != DEFAULT_CONTROLLER[k]}
 
     @property
@@ -206,6 +212,7 @@ def _toml_value(value: Any) -> str:
 
 
 _FLOAT_TUPLES = {"tuple[float, float]": "two numbers [lo, hi]",
+                 "tuple[float, float, float]": "three numbers",
                  "tuple[float, float, float, float]": "four numbers"}  # fmt: skip
 
 
