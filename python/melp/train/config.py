@@ -42,6 +42,9 @@ SEARCH_SCALES = ("relative", "absolute")
 MASK_NAMES = ("physical", "warm_start")
 BACKENDS = ("local", "ray")
 CONTROL_DT: float = DEFAULT_CONTROLLER["control_dt"]  # s, the control period training uses
+CONTROLLER_KEYS = ("hip_yaw_in_stance", "command_acceleration", "flight_foot_lift",
+                   "leg_kp", "leg_kd")  # fmt: skip
+"""The keys that are controller options, recorded in a run's policy files when not the default."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -182,11 +185,8 @@ class TrainConfig:
         """The controller options of this run that differ from the controller's defaults:
         what its policy files record (``SparseLinearPolicy.controller_options``) and
         ``melp.eval``/``melp.play`` then run them with."""
-        options = {"hip_yaw_in_stance": self.hip_yaw_in_stance,
-                   "command_acceleration": self.command_acceleration,
-                   "flight_foot_lift": self.flight_foot_lift,
-                   "leg_kp": list(self.leg_kp), "leg_kd": list(self.leg_kd)}  # fmt: skip
-        return {k: v for k, v in options.items() if v != DEFAULT_CONTROLLER[k]}
+        values = self.to_dict()
+        return {k: values[k] for k in CONTROLLER_KEYS if values[k] != DEFAULT_CONTROLLER[k]}
 
     @property
     def top_directions(self) -> int:
