@@ -104,10 +104,10 @@ def test_the_command_line_measures_a_baseline(capsys) -> None:
 def test_the_angular_momentum_at_liftoff_sets_the_trained_policys_pitch_in_flight() -> None:
     """The README's figures ("What pitches the torso"): the momentum at liftoff
     times the flight's duration, with the duration, explains most of the pitch
-    change (0.89; the momentum term alone 0.45)."""
+    change (0.85; the momentum term alone 0.29)."""
     episodes = episode_flights([0.0, 0.1, 0.2], seconds=15.0, controller="trained")
     assert [(len(f.duration_s), survived) for f, survived in episodes] == [
-        (34, 15.0), (31, 15.0), (30, 15.0)]  # fmt: skip
+        (33, 15.0), (31, 15.0), (29, 15.0)]  # fmt: skip
     fit = fit_pitch_change(Flights.concatenate([f for f, _ in episodes]))
-    assert fit.r_squared_momentum > 0.4 and fit.r_squared > 0.85, fit
-    assert 20.0 < fit.per_momentum < 40.0, fit  # deg per N m s per s: the torso alone turns
+    assert fit.r_squared_momentum > 0.2 and fit.r_squared > 0.8, fit
+    assert 15.0 < fit.per_momentum < 40.0, fit  # deg per N m s per s: the torso alone turns

@@ -451,14 +451,15 @@ def test_a_flight_foot_lift_raises_the_soles_in_flight() -> None:
 
 def test_stiffer_flight_hip_roll_gains_narrow_the_torso_roll() -> None:
     """The shipped policy's flight hip-roll PD (``leg_kp``, ``leg_kd``: 1500 N m/rad
-    and 20 N m s/rad, in its file's controller options) keeps its torso's roll
+    and 20 N m s/rad, in its file's controller options, with its knee's at 450 and
+    10) keeps its torso's roll
     within the paper's +-1 deg, in MuJoCo, where the controller's default gains
-    (300 and 8 on every leg joint) let it roll past 1 deg (measured: 0.33 and
-    0.53 deg against 1.25 and 1.93 deg, 5 s at 0 and 0.2 m/s, after the first second)."""
+    (300 and 8 on every leg joint) let it roll past 1 deg (measured: 0.24 and
+    0.53 deg against 1.19 and 1.91 deg, 5 s at 0 and 0.2 m/s, after the first second)."""
     from melp.eval.trials import Trial, run_trials
 
     controller = resolve_controller("trained")
-    assert controller.policy.controller_options["leg_kp"] == [1500.0, 300.0, 300.0]
+    assert controller.policy.controller_options["leg_kp"] == [1500.0, 300.0, 450.0]
     default = {"leg_kp": DEFAULT_CONFIG["leg_kp"], "leg_kd": DEFAULT_CONFIG["leg_kd"]}
     peaks = {}
     for name, options in (("own", None), ("default", {"controller": default})):
