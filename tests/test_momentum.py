@@ -104,7 +104,7 @@ def test_the_command_line_measures_a_baseline(capsys) -> None:
 def test_the_angular_momentum_at_liftoff_sets_the_trained_policys_pitch_in_flight() -> None:
     """The README's figures ("What pitches the torso"): the momentum at liftoff
     times the flight's duration, with the duration, explains most of the pitch
-    change (0.85; the momentum term alone 0.29)."""
+    change (0.84; the momentum term alone 0.25)."""
     episodes = episode_flights([0.0, 0.1, 0.2], seconds=15.0, controller="trained")
     assert [(len(f.duration_s), survived) for f, survived in episodes] == [
         (33, 15.0), (31, 15.0), (29, 15.0)]  # fmt: skip

@@ -454,8 +454,9 @@ def test_stiffer_flight_hip_roll_gains_narrow_the_torso_roll() -> None:
     and 20 N m s/rad, in its file's controller options, with its knee's at 450 and
     10) keeps its torso's roll
     within the paper's +-1 deg, in MuJoCo, where the controller's default gains
-    (300 and 8 on every leg joint) let it roll past 1 deg (measured: 0.24 and
-    0.53 deg against 1.19 and 1.91 deg, 5 s at 0 and 0.2 m/s, after the first second)."""
+    (300 and 8 on every leg joint) let it roll past 1 deg (measured: 0.74 and
+    0.52 deg against 1.04 and 1.07 deg, 5 s at 0 and 0.2 m/s, after the first second;
+    before the sideways push's stance roll weights: 0.24 and 0.53 against 1.19 and 1.91)."""
     from melp.eval.trials import Trial, run_trials
 
     controller = resolve_controller("trained")

@@ -62,8 +62,12 @@ then its knee held stiffer in flight too (``leg_kp = [1500, 300, 450]``,
 ``nominal_foot_x`` × 0.65 and the bias at −0.00152; the ``foot_x_residual``
 weights on ``hop_velocity_error`` × 2, on ``pitch`` × 2.5 and on
 ``xdot_error`` × 1.3) and its stance knee's bias × 1.03, which lets it descend
-12°; the same file as
-``training/probes/stage8-it105-lateral-gain-5-foot-lift-flight-hip-roll-flight-knee-pitch-placement-0.65.json``,
+12°
+(``training/probes/stage8-it105-lateral-gain-5-foot-lift-flight-hip-roll-flight-knee-pitch-placement-0.65.json``),
+then its stance ``knee_lateral`` weights on ``roll`` × 1.5 and on
+``roll_rate`` × 1.25, ``hip_yaw`` on ``yaw_error`` × 0.7 and ``foot_y_residual``
+on ``roll`` × 0.67, which let it hop under the 30 N sideways push; the same file as
+``training/probes/stage8-it105-lateral-gain-5-foot-lift-flight-hip-roll-flight-knee-pitch-placement-0.65-sideways-push.json``,
 and the README gives the one lines that make them. It was trained with the
 controller options ``hip_yaw_in_stance = "neutral"`` and
 ``command_acceleration = 0.1`` (m/s²), which its file records with
@@ -74,12 +78,12 @@ stance hip pitch's weight on ``x_error`` halved by hand, and chosen among the
 run's snapshots on Table I. Stages 1–4 go back to the warm start before
 :data:`DIGIT_WARM_START` (``training/digit-trained/initial_policy.json``) with
 the ``physical`` mask. In the full ``python -m melp.eval`` (30 s trials,
-3 seeds) it hops perpetually at every command to 0.4 m/s, tracks ±0.1 m/s
-sideways and the 0 → 90° turn at 0.2 m/s within 0.034 rad RMS, drifts
-0.008 m/s at a zero command, climbs 14°, descends 12°, keeps its torso's roll
-within (−0.59°, 0.53°) and its yaw within (−0.47°, 0.80°), and survives every
-transfer row; it is still short of the paper's trained policy in speed, pitch
-(10.5°), the sideways push and the step (``training/README.md`` says what
-limits it)."""
+3 seeds) it hops perpetually at every command to 0.45 m/s and under the 30 N
+sideways push (2 seeds of 3), tracks ±0.15 m/s sideways and the 0 → 90° turn at
+0.2 m/s within 0.045 rad RMS, drifts 0.0075 m/s at a zero command, climbs 14°,
+descends 12°, keeps its torso's roll within (−0.68°, 0.74°) and its yaw within
+(−0.31°, 0.90°), and survives every transfer row; it is still short of the
+paper's trained policy in speed, pitch (10.5°) and the step
+(``training/README.md`` says what limits it)."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]
