@@ -60,7 +60,7 @@ def test_the_trained_policy_follows_0_1_m_per_s_sideways():
     rollout, result = _hop_10_s([(0.0, 0.1, 0.0), (0.0, -0.1, 0.0)])
     np.testing.assert_array_equal(result.lengths, rollout.world.max_steps)  # no fall
     velocity = _last_5_s_velocity(rollout, result, axis=1)  # from MuJoCo
-    # Within melp.eval's 0.05 m/s of the command (its lateral row: +-0.1 m/s): 0.068
+    # Within melp.eval's 0.05 m/s of the command (a level of its lateral row): 0.068
     # and -0.068 m/s here (0.059 and -0.061 before the sideways push's roll weights);
     # stage 8's iteration 105, before its hip-roll gain x 5, moves 0.041 and -0.030 m/s.
     np.testing.assert_allclose(velocity, [0.1, -0.1], atol=0.05)
