@@ -13,7 +13,8 @@ The robot hops along +x.
 |---------|---------------------------------------------------------------------|
 | flat    | the plane z = 0                                                     |
 | slope   | the plane z = x tan(slope_deg); positive = uphill along +x          |
-| steps   | flat, then 10 up-steps of ``step_height`` (m), 0.4 m deep, from 0.5 m |
+| steps   | flat, then 30 up-steps of ``step_height`` (m), 0.4 m deep, from 0.5 m, |
+|         | then the top of the last, flat for 10 m: no drop anywhere ahead      |
 | rough   | random bumps up to ``step_height`` (m) (height field), flat within 0.5 m |
 """
 
@@ -29,8 +30,9 @@ from .model import FLOOR_GEOM
 TERRAINS = ("flat", "slope", "steps", "rough")
 
 STEP_DEPTH = 0.4  # m
-STEP_COUNT = 10
+STEP_COUNT = 30
 STEP_START = 0.5  # m ahead of the origin
+STEP_TOP_LENGTH = 10.0  # m of flat top after the last step's edge
 ROUGH_EXTENT = 10.0  # m, half-size of the rough patch
 ROUGH_CELLS = 200  # per side
 ROUGH_FLAT_RADIUS = 0.5  # m
@@ -63,12 +65,15 @@ def apply_terrain(
         half = math.radians(-slope_deg) / 2.0
         floor.quat = (math.cos(half), 0.0, math.sin(half), 0.0)
     elif terrain == "steps":
+        # 30 steps end at 12.5 m, further than a 30 s trial at 0.4 m/s goes;
+        # the flat top beyond keeps a faster hopper from falling off an end.
         for i in range(STEP_COUNT):
             height = (i + 1) * step_height
-            x = STEP_START + (i + 0.5) * STEP_DEPTH
+            depth = STEP_DEPTH + (STEP_TOP_LENGTH if i == STEP_COUNT - 1 else 0.0)
+            x = STEP_START + i * STEP_DEPTH + depth / 2
             spec.worldbody.add_geom(
                 name=f"step-{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=(STEP_DEPTH / 2, 2.0, height / 2), pos=(x, 0.0, height / 2),
+                size=(depth / 2, 2.0, height / 2), pos=(x, 0.0, height / 2),
                 contype=floor.contype, conaffinity=floor.conaffinity, condim=floor.condim,
                 friction=floor.friction, priority=floor.priority, solref=floor.solref,
                 rgba=(0.35, 0.35, 0.4, 1.0),
