@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 
 from melp._core import ACTION_NAMES, OBSERVATION_NAMES
+from melp.digit.controller import DEFAULT_CONFIG
 from melp.hopping import BatchSimulations, HopLoop, HopOptions, HopWorld
+from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 from melp.rollout import MAX_ROWS, BatchRollout
 
 _A = {name: i for i, name in enumerate(ACTION_NAMES)}
@@ -66,6 +68,26 @@ def test_results_have_one_entry_per_simulation_and_logs_on_request() -> None:
     short = rollout.run(weights, max_steps=7, log=True)
     np.testing.assert_array_equal(short.lengths, [7, 7, 7])
     assert short.logs["reward"].shape == (7, 3)
+
+
+@pytest.mark.parametrize("form", ["sum", "velocity_gated"])
+def test_each_step_is_rewarded_with_eq_13s_kernels_combined_as_reward_form(form: str) -> None:
+    """Per step, the reward is the kernels exp(-w e^2) of roll, pitch, yaw error and hop
+    velocity error (the logged observation: no noise by default) summed (eq. 13) or
+    velocity-gated, plus the flight bonus; hopping at 0.2 m/s, so that the hop velocity
+    error is not 0."""
+    rollout = BatchRollout(nsim=1, max_seconds=2.0, controller={"reward_form": form})
+    weights = SparseLinearPolicy.load(DIGIT_WARM_START).weights[None]
+    logs = rollout.run(weights, commands=np.array([[0.2, 0.0, 0.0]]), log=True).logs
+    observation, flight = logs["observation"][:, 0], logs["flight"][:, 0]
+    kernels = np.exp(-np.asarray(DEFAULT_CONFIG["reward_weights"])
+                     * observation[:, [_O["roll"], _O["pitch"], _O["yaw_error"],
+                                       _O["hop_velocity_error"]]] ** 2)  # fmt: skip
+    attitude, velocity = kernels[:, :3].sum(axis=1), kernels[:, 3]
+    tracking = attitude + velocity if form == "sum" else velocity * (1.0 + attitude)
+    expected = tracking + DEFAULT_CONFIG["flight_reward"] * flight
+    assert np.ptp(velocity) > 0.1  # the velocity kernel varies, so the forms differ
+    np.testing.assert_allclose(logs["reward"][:, 0], expected, rtol=1e-12, atol=1e-12)
 
 
 def test_episodes_end_independently_and_an_ended_one_stops_accumulating(pair) -> None:

@@ -114,6 +114,7 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"reward_weights": [100.0, 100.0, 30.0]}, "reward_weights must be four numbers"),
         ({"reward_weights": [100.0, 100.0, 30.0, 0.0]}, "reward_weights must be four numbers > 0"),
         ({"hip_yaw_in_stance": "twist"}, "hip_yaw_in_stance must be one of"),
+        ({"reward_form": "product"}, "reward_form must be one of"),
         ({"turn_probability": 1.5}, "turn_probability must be in"),
         ({"turn_probability": -0.1}, "turn_probability must be in"),
         ({"zero_command_probability": 2.0}, "zero_command_probability must be in"),
@@ -245,6 +246,11 @@ def test_training_rollouts_score_with_the_configured_reward_weights():
         returns.append(rollout.run(weights, None, None, episodes).returns)
     # Only the hop-velocity kernel changed, and it is <= 1 per step: the shaped return is lower.
     assert np.all(returns[1] < returns[0]) and np.all(returns[0] - returns[1] <= 300 + 1e-9)
+    gated = EpisodeRollout(tiny_config(reward_form="velocity_gated"))
+    assert gated.world.options.controller["reward_form"] == "velocity_gated"
+    assert default.reward_form == "sum"  # eq. 13's
+    # k_v (1 + attitude) <= k_v + attitude per step: the gated return is lower.
+    assert np.all(gated.run(weights, None, None, episodes).returns < returns[0])
 
 
 @pytest.mark.parametrize(

@@ -57,6 +57,23 @@ pub enum Law {
     Slip,
 }
 
+/// How the reward ([`crate::task::reward`]) combines the kernels of eq. (13),
+/// `k_i = exp(-w_i e_i²)` of roll, pitch, yaw error and hop velocity error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardForm {
+    /// The paper's eq. (13): `k_roll + k_pitch + k_yaw + k_velocity`.
+    #[default]
+    Sum,
+    /// Reward shaping, not the paper's: `k_velocity (1 + k_roll + k_pitch +
+    /// k_yaw)`, at most 4 as the sum. The attitude earns only as far as the
+    /// hop velocity tracks the command, so a hop in place or away under a
+    /// heading command earns about what a fall does. With the sum, ARS on
+    /// the steps terrain learns to hop backwards, away from the steps
+    /// (training/README.md, "Steps").
+    VelocityGated,
+}
+
 /// What the MELP law's hip-yaw motors aim at in stance. In flight they aim
 /// at the policy's heading action (`hip_yaw`, the paper's `q_hy^d`), which
 /// turns the legs under the torso. The baselines keep their own heading law
@@ -240,6 +257,8 @@ pub struct ControllerConfig {
     /// Reward kernel weights `w_1..w_4` (roll, pitch, yaw error, hop
     /// velocity error; 1/rad², 1/rad², 1/rad², s²/m²) and the flight bonus.
     pub reward_weights: [f64; 4],
+    /// How the kernels combine ([`RewardForm`]; the paper's: `sum`).
+    pub reward_form: RewardForm,
     pub flight_reward: f64,
     /// Termination: |roll| or |pitch| beyond `max_tilt` (rad) or the base
     /// below `min_height` (m above the feet's touchdown height).
@@ -285,6 +304,7 @@ impl Default for ControllerConfig {
             min_phase_time: 0.05,
             reference_dt: 1e-3,
             reward_weights: [100.0, 100.0, 30.0, 10.0],
+            reward_form: RewardForm::Sum,
             flight_reward: 0.2,
             max_tilt: 0.6,
             min_height: 0.55,

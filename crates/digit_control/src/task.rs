@@ -4,7 +4,7 @@
 //! observation noise, randomised scale factors, weakened motors), the
 //! reward of eq. (13) and the termination.
 
-use crate::config::{within, ControllerConfig};
+use crate::config::{within, ControllerConfig, RewardForm};
 use crate::spaces::N_OBS;
 use serde::{Deserialize, Serialize};
 use slip_core::ars::{gaussian, uniform};
@@ -196,7 +196,8 @@ impl EpisodeOptions {
 }
 
 /// The reward of eq. (13): Gaussian kernels of roll, pitch, yaw error and
-/// hop velocity error (rad, rad, rad, m/s), plus the flight bonus.
+/// hop velocity error (rad, rad, rad, m/s), combined as `reward_form` says
+/// (the paper's: their sum), plus the flight bonus.
 pub fn reward(
     config: &ControllerConfig,
     roll: f64,
@@ -207,11 +208,13 @@ pub fn reward(
 ) -> f64 {
     let w = &config.reward_weights;
     let flight = if in_flight { config.flight_reward } else { 0.0 };
-    kernel(w[0], roll)
-        + kernel(w[1], pitch)
-        + kernel(w[2], yaw_error)
-        + kernel(w[3], hop_velocity_error)
-        + flight
+    let attitude = kernel(w[0], roll) + kernel(w[1], pitch) + kernel(w[2], yaw_error);
+    let velocity = kernel(w[3], hop_velocity_error);
+    let tracking = match config.reward_form {
+        RewardForm::Sum => attitude + velocity,
+        RewardForm::VelocityGated => velocity * (1.0 + attitude),
+    };
+    tracking + flight
 }
 
 /// The episode ends when |roll| or |pitch| exceed `max_tilt` (rad) or the
@@ -229,6 +232,28 @@ fn kernel(weight: f64, u: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_velocity_gated_reward_pays_the_attitude_only_as_far_as_the_velocity_tracks() {
+        let sum = ControllerConfig::default();
+        let gated = ControllerConfig {
+            reward_form: RewardForm::VelocityGated,
+            ..sum.clone()
+        };
+        let (roll, pitch, yaw) = (0.05, -0.1, 0.2);
+        let w = sum.reward_weights;
+        let attitude = kernel(w[0], roll) + kernel(w[1], pitch) + kernel(w[2], yaw);
+        for velocity_error in [0.0, 0.1, 0.5] {
+            let k = kernel(w[3], velocity_error);
+            let paper = reward(&sum, roll, pitch, yaw, velocity_error, false);
+            assert!((paper - (attitude + k)).abs() < 1e-12);
+            let shaped = reward(&gated, roll, pitch, yaw, velocity_error, true);
+            assert!((shaped - (k * (1.0 + attitude) + sum.flight_reward)).abs() < 1e-12);
+        }
+        // Both pay 4 on the reference, and the gated one nothing far off the command.
+        assert!((reward(&gated, 0.0, 0.0, 0.0, 0.0, false) - 4.0).abs() < 1e-12);
+        assert!(reward(&gated, 0.0, 0.0, 0.0, 2.0, false) < 1e-6);
+    }
 
     #[test]
     fn velocity_ramp_steps_every_period_up_to_its_maximum() {

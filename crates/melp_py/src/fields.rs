@@ -12,7 +12,7 @@ use digit_control::raibert::RaibertConfig;
 use digit_control::slip_tracking::SlipTrackingConfig;
 use digit_control::{
     Command, CommandSchedule, ControllerConfig, EpisodeOptions, HipYawInStance, Law, LegLayout,
-    RobotLayout, SlipOrigin, TouchdownRule,
+    RewardForm, RobotLayout, SlipOrigin, TouchdownRule,
 };
 use pyo3::conversion::FromPyObjectOwned;
 use pyo3::exceptions::PyValueError;
@@ -153,6 +153,7 @@ trait NameOf {
 by_name!(TouchdownRule { "shin_spring" => ShinSpring, "shin_spring_near_ground" => ShinSpringNearGround });
 by_name!(SlipOrigin { "base" => Base, "centre_of_mass" => CentreOfMass });
 by_name!(HipYawInStance { "action" => Action, "neutral" => Neutral });
+by_name!(RewardForm { "sum" => Sum, "velocity_gated" => VelocityGated });
 by_name!(Law { "melp" => Melp, "raibert" => Raibert, "slip" => Slip });
 
 /// `value` as a dict whose keys are all in `known`.
@@ -223,7 +224,7 @@ from_dict!(defaults ControllerConfig {
     ankle_offset, leg_kp, leg_kd, hip_yaw_gains, hip_yaw_in_stance, toe_gains, arm_gains, stiffness_scale, stiffness_bounds,
     command_acceleration, initial_stiffness, jump_height, touchdown_rule, touchdown_deflection, touchdown_clearance,
     sustained_deflection, sustained_time, liftoff_deflection, airborne_sole_speed, airborne_time,
-    min_phase_time, slip_origin, reference_dt, reward_weights,
+    min_phase_time, slip_origin, reference_dt, reward_weights, reward_form,
     flight_reward, max_tilt, min_height, raibert, slip_tracking,
 });
 from_dict!(defaults BalanceConfig {
@@ -279,7 +280,7 @@ to_dict!(ControllerConfig {
     command_acceleration, initial_stiffness, jump_height, touchdown_deflection, touchdown_clearance,
     sustained_deflection, sustained_time, liftoff_deflection, airborne_sole_speed, airborne_time,
     min_phase_time, reference_dt, reward_weights, flight_reward, max_tilt, min_height;
-    named law, hip_yaw_in_stance, touchdown_rule, slip_origin;
+    named law, hip_yaw_in_stance, touchdown_rule, slip_origin, reward_form;
     nested raibert, slip_tracking,
 });
 to_dict!(BalanceConfig {

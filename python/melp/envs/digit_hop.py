@@ -71,7 +71,11 @@ class DigitHopEnv(gym.Env):
     ## Rewards
     Eq. (13): ``exp(-100 roll²) + exp(-100 pitch²) + exp(-30 yaw_error²) +
     exp(-10 hop_velocity_error²) + 0.2`` in flight (weights: controller option
-    ``reward_weights``, ``flight_reward``).
+    ``reward_weights``, ``flight_reward``). The controller option
+    ``reward_form="velocity_gated"`` (reward shaping, not the paper's) pays
+    ``k_v (1 + k_roll + k_pitch + k_yaw)`` instead of the kernels' sum, with
+    ``k_v`` the hop velocity's kernel: the attitude then earns only while the
+    hop velocity tracks the command.
 
     ## Starting State
     Standing on the nominal joint angles with the closed chains solved, soles level

@@ -41,6 +41,7 @@ VERSIONS = ("v1", "v2")
 SEARCH_SCALES = ("relative", "absolute")
 MASK_NAMES = ("physical", "warm_start")
 BACKENDS = ("local", "ray")
+REWARD_FORMS = ("sum", "velocity_gated")
 CONTROL_DT: float = DEFAULT_CONTROLLER["control_dt"]  # s, the control period training uses
 CONTROLLER_KEYS = ("hip_yaw_in_stance", "command_acceleration", "flight_foot_lift",
                    "leg_kp", "leg_kd")  # fmt: skip
@@ -88,6 +89,7 @@ class TrainConfig:
     model_path: str
     timestep: float
     reward_weights: tuple[float, float, float, float]
+    reward_form: str
     hip_yaw_in_stance: str
     command_acceleration: float
     flight_foot_lift: float
@@ -143,6 +145,7 @@ class TrainConfig:
             "0 (the model's) or a divisor of the 1 ms control step",
         )
         need(all(w > 0 for w in self.reward_weights), "reward_weights", "four numbers > 0")
+        need(self.reward_form in REWARD_FORMS, "reward_form", f"one of {REWARD_FORMS}")
         need(self.hip_yaw_in_stance in HIP_YAW_IN_STANCE, "hip_yaw_in_stance",
              f"one of {HIP_YAW_IN_STANCE}")  # fmt: skip
         need(0.0 <= self.command_acceleration <= MAX_COMMAND_ACCELERATION, "command_acceleration",

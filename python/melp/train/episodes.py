@@ -121,7 +121,11 @@ class EpisodeRollout:
             randomize_scales=config.randomize_scales,
             max_seconds=config.episode_seconds,
             timestep=config.timestep or None,
-            controller={"reward_weights": list(config.reward_weights), **config.controller_options},
+            controller={
+                "reward_weights": list(config.reward_weights),
+                "reward_form": config.reward_form,
+                **config.controller_options,
+            },
         )
         self.world: HopWorld = self.rollout.world
         self.nsim = self.rollout.nsim
