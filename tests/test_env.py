@@ -33,7 +33,7 @@ from melp._core import (
 from melp.digit import FLOOR_GEOM, load_model, mirror_ctrl, mirror_state, standing_state
 from melp.digit.controller import DEFAULT_CONFIG, make_controller, robot_layout
 from melp.digit.kinematics import ankle_transmission, leg_kinematics
-from melp.digit.terrain import STEP_COUNT, STEP_DEPTH, STEP_START, STEP_TOP_LENGTH, TERRAINS
+from melp.digit.terrain import STEPS_END, TERRAINS
 from melp.hopping import (
     RAMP_PERIOD,
     RAMP_SPAN,
@@ -578,21 +578,22 @@ def test_every_terrain_builds_and_steps(terrain: str) -> None:
     environment.close()
 
 
-def test_the_staircase_rises_to_a_flat_top_with_no_drop() -> None:
+def test_the_staircase_rises_to_a_flat_top_with_no_drop_before_its_end() -> None:
     """Heights cast down onto the ``steps`` terrain (beside the robot, y = 1.5 m) are
     :func:`melp.play.ground_height`'s: 0 before the first edge, one step per
-    0.4 m, then the last step's height on to the top's end (no drop to fall off)."""
+    0.4 m, the last step's height on to the top's end (x = 22.5 m), the floor beyond."""
     environment = make(terrain="steps", step_height=0.03, max_seconds=0.01)
     m, d = environment.unwrapped.model, environment.unwrapped.data
     mujoco.mj_forward(m, d)
-    end = STEP_START + STEP_COUNT * STEP_DEPTH + STEP_TOP_LENGTH
     options = {"terrain": "steps", "step_height": 0.03}
     geom = np.zeros(1, dtype=np.int32)
-    for x in np.arange(0.11, end, 0.2):  # off the edges, where a ray passes between boxes
+    heights = []
+    for x in np.arange(0.11, STEPS_END + 1.0, 0.2):  # 1 cm off every edge (rays pass between boxes)
         distance = mujoco.mj_ray(m, d, np.array([x, 1.5, 10.0]), np.array([0.0, 0.0, -1.0]),
                                  None, 1, -1, geom)  # fmt: skip
-        assert 10.0 - distance == pytest.approx(ground_height(x, options), abs=1e-9), x
-    assert ground_height(end - 0.1, options) == pytest.approx(STEP_COUNT * 0.03)
+        heights.append(10.0 - distance)
+        assert heights[-1] == pytest.approx(ground_height(x, options), abs=1e-9), x
+    assert max(heights) == pytest.approx(30 * 0.03) and heights[-1] == 0.0
     environment.close()
 
 

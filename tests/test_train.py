@@ -249,7 +249,7 @@ def test_training_rollouts_score_with_the_configured_reward_weights():
     gated = EpisodeRollout(tiny_config(reward_form="velocity_gated"))
     assert gated.world.options.controller["reward_form"] == "velocity_gated"
     assert default.reward_form == "sum"  # eq. 13's
-    # k_v (1 + attitude) <= k_v + attitude per step: the gated return is lower.
+    # k_4 (1 + k_1 + k_2 + k_3) <= k_1 + ... + k_4 per step: the gated return is lower.
     assert np.all(gated.run(weights, None, None, episodes).returns < returns[0])
 
 

@@ -52,7 +52,7 @@ from melp._core import ACTION_NAMES, OBSERVATION_NAMES
 from melp.digit import FOOT_SITES, build_spec
 from melp.digit.controller import DEFAULT_CONFIG
 from melp.digit.model import FLOOR_GEOM
-from melp.digit.terrain import STEP_COUNT, STEP_DEPTH, STEP_START, TERRAINS, apply_terrain
+from melp.digit.terrain import TERRAINS, apply_terrain, steps_height
 from melp.eval.cli import OneLineParser, user_error
 from melp.eval.controllers import Controller, resolve_controller
 from melp.eval.metrics import touchdown_indices
@@ -165,8 +165,7 @@ def ground_height(x: float, options: dict[str, Any]) -> float:
     if options["terrain"] == "slope":
         return x * math.tan(math.radians(options["slope_deg"]))
     if options["terrain"] == "steps":
-        step = math.floor((x - STEP_START) / STEP_DEPTH)
-        return options["step_height"] * min(max(step + 1, 0), STEP_COUNT)
+        return steps_height(x, options["step_height"])
     return 0.0
 
 

@@ -62,15 +62,17 @@ pub enum Law {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RewardForm {
-    /// The paper's eq. (13): `k_roll + k_pitch + k_yaw + k_velocity`.
+    /// The paper's eq. (13): `k_1 + k_2 + k_3 + k_4`.
     #[default]
     Sum,
-    /// Reward shaping, not the paper's: `k_velocity (1 + k_roll + k_pitch +
-    /// k_yaw)`, at most 4 as the sum. The attitude earns only as far as the
-    /// hop velocity tracks the command, so a hop in place or away under a
-    /// heading command earns about what a fall does. With the sum, ARS on
-    /// the steps terrain learns to hop backwards, away from the steps
-    /// (training/README.md, "Steps").
+    /// Reward shaping, not the paper's: `k_4 (1 + k_1 + k_2 + k_3)` (k_1..k_4
+    /// of roll, pitch, yaw error and hop velocity error), at most 4, like the
+    /// sum. The attitude earns only as far as the hop velocity tracks the
+    /// command: with a large `w_4` (200 s²/m²: k_4 = 0.14 for a hop 0.1 m/s
+    /// off the command) a hop in place or away under a heading command earns
+    /// little more than a fall. With the sum, ARS on the steps terrain learns
+    /// to hop backwards, away from the steps (training/README.md, "Steps").
+    /// The flight bonus is added to either.
     VelocityGated,
 }
 
@@ -257,9 +259,9 @@ pub struct ControllerConfig {
     /// Reward kernel weights `w_1..w_4` (roll, pitch, yaw error, hop
     /// velocity error; 1/rad², 1/rad², 1/rad², s²/m²) and the flight bonus.
     pub reward_weights: [f64; 4],
+    pub flight_reward: f64,
     /// How the kernels combine ([`RewardForm`]; the paper's: `sum`).
     pub reward_form: RewardForm,
-    pub flight_reward: f64,
     /// Termination: |roll| or |pitch| beyond `max_tilt` (rad) or the base
     /// below `min_height` (m above the feet's touchdown height).
     pub max_tilt: f64,
@@ -304,8 +306,8 @@ impl Default for ControllerConfig {
             min_phase_time: 0.05,
             reference_dt: 1e-3,
             reward_weights: [100.0, 100.0, 30.0, 10.0],
-            reward_form: RewardForm::Sum,
             flight_reward: 0.2,
+            reward_form: RewardForm::Sum,
             max_tilt: 0.6,
             min_height: 0.55,
             raibert: RaibertConfig::default(),

@@ -13,8 +13,8 @@ The robot hops along +x.
 |---------|---------------------------------------------------------------------|
 | flat    | the plane z = 0                                                     |
 | slope   | the plane z = x tan(slope_deg); positive = uphill along +x          |
-| steps   | flat, then 30 up-steps of ``step_height`` (m), 0.4 m deep, from 0.5 m, |
-|         | then the top of the last, flat for 10 m: no drop anywhere ahead      |
+| steps   | flat, then 30 up-steps of ``step_height`` (m), 0.4 m deep, from 0.5 m |
+|         | to 12.5 m, and 10 m more of flat top (to 22.5 m; the floor beyond)  |
 | rough   | random bumps up to ``step_height`` (m) (height field), flat within 0.5 m |
 """
 
@@ -32,10 +32,19 @@ TERRAINS = ("flat", "slope", "steps", "rough")
 STEP_DEPTH = 0.4  # m
 STEP_COUNT = 30
 STEP_START = 0.5  # m ahead of the origin
-STEP_TOP_LENGTH = 10.0  # m of flat top after the last step's edge
+STEP_TOP_LENGTH = 10.0  # m the last step's top runs on past its 0.4 m tread
+STEPS_END = STEP_START + STEP_COUNT * STEP_DEPTH + STEP_TOP_LENGTH  # m, the top's far end
 ROUGH_EXTENT = 10.0  # m, half-size of the rough patch
 ROUGH_CELLS = 200  # per side
 ROUGH_FLAT_RADIUS = 0.5  # m
+
+
+def steps_height(x: float, step_height: float) -> float:
+    """Height (m) of the ``steps`` terrain's surface at ``x`` (m) along +x."""
+    if x >= STEPS_END:
+        return 0.0
+    step = math.floor((x - STEP_START) / STEP_DEPTH)
+    return step_height * min(max(step + 1, 0), STEP_COUNT)
 
 
 def _floor(spec: mujoco.MjSpec) -> mujoco.MjsGeom:
@@ -65,8 +74,8 @@ def apply_terrain(
         half = math.radians(-slope_deg) / 2.0
         floor.quat = (math.cos(half), 0.0, math.sin(half), 0.0)
     elif terrain == "steps":
-        # 30 steps end at 12.5 m, further than a 30 s trial at 0.4 m/s goes;
-        # the flat top beyond keeps a faster hopper from falling off an end.
+        # The steps end further ahead than a 30 s trial at 0.4 m/s goes, and
+        # the flat top beyond them keeps a faster hopper from falling off an end.
         for i in range(STEP_COUNT):
             height = (i + 1) * step_height
             depth = STEP_DEPTH + (STEP_TOP_LENGTH if i == STEP_COUNT - 1 else 0.0)

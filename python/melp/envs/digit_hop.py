@@ -73,9 +73,10 @@ class DigitHopEnv(gym.Env):
     exp(-10 hop_velocity_error²) + 0.2`` in flight (weights: controller option
     ``reward_weights``, ``flight_reward``). The controller option
     ``reward_form="velocity_gated"`` (reward shaping, not the paper's) pays
-    ``k_v (1 + k_roll + k_pitch + k_yaw)`` instead of the kernels' sum, with
-    ``k_v`` the hop velocity's kernel: the attitude then earns only while the
-    hop velocity tracks the command.
+    ``k_4 (1 + k_1 + k_2 + k_3)`` instead of the kernels' sum ``k_1 + … + k_4``
+    (roll, pitch, yaw error, hop velocity error, in that order), plus the same
+    flight bonus: the attitude earns only as far as the hop velocity tracks
+    the command.
 
     ## Starting State
     Standing on the nominal joint angles with the closed chains solved, soles level
