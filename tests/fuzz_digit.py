@@ -109,7 +109,9 @@ def config_value(default: Any) -> st.SearchStrategy[Any]:
         scale = max(1.0, abs(float(default)) * 4)
         return st.one_of(st.just(default), hostile_scalars(-scale, scale))
     if isinstance(default, str):
-        return st.sampled_from([default, "", "melp", "raibert", "slip", "nope", None, 1.0])
+        # The valid names of the enum options, among hostile ones.
+        names = ["melp", "raibert", "slip", "neutral", "action", "velocity_gated", "sum"]
+        return st.sampled_from([default, "", *names, "nope", None, 1.0])
     if isinstance(default, list):
         shape = np.asarray(default, dtype=np.float64).shape
         scale = max(1.0, float(np.max(np.abs(default), initial=1.0)) * 4)
