@@ -37,8 +37,13 @@ from fuzz_runner import (
     hostile_scalars,
 )
 from melp import _core
-from melp.digit.controller import controller_config, make_controller
-from melp.hopping import SCHEDULES, HopOptions, HopWorld
+from melp.digit.controller import (
+    HIP_YAW_IN_STANCE,
+    REWARD_FORMS,
+    controller_config,
+    make_controller,
+)
+from melp.hopping import LAWS, SCHEDULES, HopOptions, HopWorld
 from melp.rollout import BatchRollout
 
 #: Names an error may use besides the keyword arguments of a case.
@@ -110,7 +115,7 @@ def config_value(default: Any) -> st.SearchStrategy[Any]:
         return st.one_of(st.just(default), hostile_scalars(-scale, scale))
     if isinstance(default, str):
         # The valid names of the enum options, among hostile ones.
-        names = ["melp", "raibert", "slip", "neutral", "action", "velocity_gated", "sum"]
+        names = [*LAWS, *HIP_YAW_IN_STANCE, *REWARD_FORMS]
         return st.sampled_from([default, "", *names, "nope", None, 1.0])
     if isinstance(default, list):
         shape = np.asarray(default, dtype=np.float64).shape

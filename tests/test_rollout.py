@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from melp._core import ACTION_NAMES, OBSERVATION_NAMES
-from melp.digit.controller import DEFAULT_CONFIG
+from melp.digit.controller import DEFAULT_CONFIG, REWARD_FORMS
 from melp.hopping import BatchSimulations, HopLoop, HopOptions, HopWorld
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 from melp.rollout import MAX_ROWS, BatchRollout
@@ -70,7 +70,7 @@ def test_results_have_one_entry_per_simulation_and_logs_on_request() -> None:
     assert short.logs["reward"].shape == (7, 3)
 
 
-@pytest.mark.parametrize("form", ["sum", "velocity_gated"])
+@pytest.mark.parametrize("form", REWARD_FORMS)
 def test_each_step_is_rewarded_with_eq_13s_kernels_combined_as_reward_form(form: str) -> None:
     """Per step, the reward is the kernels exp(-w e^2) of roll, pitch, yaw error and hop
     velocity error (the logged observation: no noise by default) summed (eq. 13) or

@@ -39,6 +39,10 @@ stance: ``action``, the policy's heading action as in flight (the default; the f
 the ground then hold the torso, and the robot barely turns), or ``neutral``, back to 0
 (the torso turns toward where the last flight aimed the feet). The baselines keep their
 own heading law."""
+REWARD_FORMS = ("sum", "velocity_gated")
+"""Values of the option ``reward_form``: how the reward combines eq. (13)'s kernels,
+``sum`` (the paper's, the default) or ``velocity_gated`` (reward shaping: the attitude
+kernels earn only as far as the hop velocity tracks the command)."""
 PAPER_PHASE_DETECTION: dict[str, Any] = {
     "touchdown_rule": "shin_spring",
     "touchdown_deflection": 0.01,

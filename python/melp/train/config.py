@@ -33,7 +33,7 @@ else:  # pragma: no cover - Python 3.10
 
 from melp._core import MAX_COMMAND_ACCELERATION, MAX_FLIGHT_FOOT_LIFT
 from melp.digit.controller import DEFAULT_CONFIG as DEFAULT_CONTROLLER
-from melp.digit.controller import HIP_YAW_IN_STANCE
+from melp.digit.controller import HIP_YAW_IN_STANCE, REWARD_FORMS
 from melp.digit.terrain import TERRAINS
 
 DEFAULT_CONFIG_PATH = Path(__file__).with_name("default.toml")
@@ -41,7 +41,6 @@ VERSIONS = ("v1", "v2")
 SEARCH_SCALES = ("relative", "absolute")
 MASK_NAMES = ("physical", "warm_start")
 BACKENDS = ("local", "ray")
-REWARD_FORMS = ("sum", "velocity_gated")
 CONTROL_DT: float = DEFAULT_CONTROLLER["control_dt"]  # s, the control period training uses
 CONTROLLER_KEYS = ("hip_yaw_in_stance", "command_acceleration", "flight_foot_lift",
                    "leg_kp", "leg_kd")  # fmt: skip
