@@ -83,6 +83,20 @@ def test_the_shipped_default_file_documents_every_key_and_loads_as_the_defaults(
         assert "#" in line, f"{key} has no comment in default.toml"
 
 
+REPOSITORY = Path(__file__).resolve().parents[1]
+RECORDED_CONFIGS = sorted((REPOSITORY / "training").glob("**/*.toml"))
+
+
+@pytest.mark.parametrize("path", RECORDED_CONFIGS, ids=lambda p: p.parent.name + "/" + p.name)
+def test_every_recorded_training_config_loads_with_its_initial_policy(path):
+    """training/README's commands rerun these files: each must stay a valid config
+    whose initial policy (a path from the repository root) is a 14 x 14 policy."""
+    config = load_config(path)
+    if config.initial_policy:
+        policy = SparseLinearPolicy.load(REPOSITORY / config.initial_policy)
+        assert policy.weights.shape == (len(ACTION_NAMES), len(OBSERVATION_NAMES))
+
+
 def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
     config = load_config(overrides={"seed": 7, "noise": 0.125, "heading_velocity": [0.1, 0.3]})
     path = tmp_path / "c.toml"
