@@ -234,15 +234,20 @@ def new_rollout(case: dict[str, Any]) -> Any:
     return rollout.nsim
 
 
+@functools.cache
+def shared_reference() -> tuple[bytes, ...]:
+    """:func:`reference_run` of the shared rollout before any hostile call."""
+    return reference_run(shared_rollout())
+
+
 def rollout_run(case: dict[str, Any]) -> Any:
     """One run with hostile arguments; a failed run leaves the rollout as it was."""
     rollout = shared_rollout()
-    if not hasattr(rollout, "fuzz_reference"):
-        rollout.fuzz_reference = reference_run(rollout)
+    reference = shared_reference()
     try:
         result = rollout.run(**case)
     except (ValueError, TypeError):
-        if reference_run(rollout) != rollout.fuzz_reference:
+        if reference_run(rollout) != reference:
             raise BadResult("a failed run changed the next run's result") from None
         raise
     steps = case.get("max_steps") or rollout.world.max_steps
@@ -578,6 +583,7 @@ TARGETS = [
         "rollout.BatchRollout.run",
         RUN_CASES,
         rollout_run,
+        setup=shared_reference,
         known_cases=(
             {"weights": np.full((NSIM, 14, 14), 1e300), "max_steps": 5},
             {"weights": np.zeros((NSIM, 14, 14)), "std": np.full(14, 1e-300), "max_steps": 5},
@@ -597,6 +603,7 @@ TARGETS = [
         "envs.DigitHop-v0.reset_step",
         ENV_CASES,
         env_episode,
+        setup=shared_env,
         known_cases=(
             {"seed": 0, "reset_options": {}, "actions": [np.full(14, 1e300)] * 3},
             # A failed reset re-seeded the generator.
@@ -612,6 +619,7 @@ TARGETS = [
         "_core.BatchController.methods",
         CONTROLLER_CASES,
         controller_calls,
+        setup=twin_controllers,
         known_cases=(
             # Checked after observing: the failed step had ended both episodes.
             {

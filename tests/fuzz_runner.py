@@ -19,7 +19,8 @@ Rules that matter:
   their object inside ``call`` and check it there (raise
   :class:`BadResult`).
 * ``known_cases`` (regressions, such as the examples of an issue) run first,
-  then the hypothesis examples.
+  then the hypothesis examples; ``setup()``, if given, runs before them all,
+  untimed: it builds what the calls share (a cached, compiled model).
 * Targets live in a module under ``tests/`` that defines ``TARGETS``, a list
   of them; :func:`run_target` imports that module in a fresh interpreter
   (``python tests/fuzz_runner.py MODULE NAME EXAMPLES``), runs the target
@@ -89,6 +90,9 @@ class Target:
     interruptible: bool = False
     #: Cases run before the hypothesis examples: known regressions.
     known_cases: tuple[dict[str, Any], ...] = ()
+    #: Builds, once and untimed before the first case, what the calls share
+    #: (a compiled model), so that no case's time includes it.
+    setup: Callable[[], Any] | None = None
 
 
 @dataclass
@@ -280,6 +284,8 @@ def _child(module: str, name: str, examples: int, progress: Path, out: Path) -> 
         if why and len(bad_examples) < 5:
             bad_examples.append(f"{outcome}: {why} <- {_describe(case)}")
 
+    if target.setup is not None:
+        target.setup()
     for case in target.known_cases:
         one(case)
     fuzz_settings(given(case=target.cases)(one))()
