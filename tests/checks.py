@@ -1,10 +1,13 @@
-"""Assertions shared by the test modules."""
+"""Assertions shared by the test modules, and the repository's root."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
 def bits(a) -> np.ndarray:

@@ -18,10 +18,9 @@ import melp  # noqa: F401  (first: it picks the headless GL backend before mujoc
 import mujoco
 import pytest
 
+from checks import REPO_ROOT
 from melp.digit import load_model
 from melp.rendering import RenderingUnavailable
-
-REPO_ROOT = Path(__file__).resolve().parents[1]
 
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)

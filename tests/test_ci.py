@@ -9,7 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+from checks import REPO_ROOT
 
 
 def test_ci_fails_loudly_when_the_reference_model_is_missing(tmp_path: Path) -> None:

@@ -13,13 +13,12 @@ import ctypes.util
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
+from checks import REPO_ROOT
 from melp import rendering
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
 HIDE_GL = "import ctypes.util; ctypes.util.find_library = lambda name: None\n"
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from checks import user_error
+from checks import REPO_ROOT, user_error
 from melp._core import ACTION_NAMES, ACTION_PARITY, OBSERVATION_NAMES, OBSERVATION_PARITY
 from melp.digit.controller import DEFAULT_CONFIG as DEFAULT_CONTROLLER
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
@@ -83,8 +83,7 @@ def test_the_shipped_default_file_documents_every_key_and_loads_as_the_defaults(
         assert "#" in line, f"{key} has no comment in default.toml"
 
 
-REPOSITORY = Path(__file__).resolve().parents[1]
-RECORDED_CONFIGS = sorted((REPOSITORY / "training").glob("**/*.toml"))
+RECORDED_CONFIGS = sorted((REPO_ROOT / "training").glob("**/*.toml"))
 
 
 @pytest.mark.parametrize("path", RECORDED_CONFIGS, ids=lambda p: p.parent.name + "/" + p.name)
@@ -93,7 +92,7 @@ def test_every_recorded_training_config_loads_with_its_initial_policy(path):
     whose initial policy (a path from the repository root) is a 14 x 14 policy."""
     config = load_config(path)
     if config.initial_policy:
-        policy = SparseLinearPolicy.load(REPOSITORY / config.initial_policy)
+        policy = SparseLinearPolicy.load(REPO_ROOT / config.initial_policy)
         assert policy.weights.shape == (len(ACTION_NAMES), len(OBSERVATION_NAMES))
 
 
