@@ -136,6 +136,9 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"leg_kp": [1500.0, 300.0]}, "leg_kp must be three numbers"),
         ({"leg_kd": [20.0, 0.0, 8.0]}, "leg_kd must be three numbers > 0"),
         ({"leg_kp": [1500.0, float("inf"), 300.0]}, "leg_kp must be finite"),
+        ({"jump_height": [0.04]}, "jump_height must be two numbers"),
+        ({"jump_height": [0.04, 2.0]}, "jump_height: must be finite and in"),
+        ({"jump_height": [float("nan"), 0.1]}, "jump_height"),
     ],
 )
 def test_bad_config_values_are_value_errors_naming_the_key(values, match):
@@ -269,8 +272,8 @@ def test_training_rollouts_score_with_the_configured_reward_weights():
 @pytest.mark.parametrize(
     "option",
     [{"hip_yaw_in_stance": "neutral"}, {"command_acceleration": 0.1},
-     {"leg_kp": [1500.0, 300.0, 300.0], "leg_kd": [20.0, 8.0, 8.0]}],
-    ids=["hip_yaw_in_stance", "command_acceleration", "leg_gains"],
+     {"leg_kp": [1500.0, 300.0, 300.0], "leg_kd": [20.0, 8.0, 8.0]}, {"jump_height": [0.04, 0.15]}],
+    ids=["hip_yaw_in_stance", "command_acceleration", "leg_gains", "jump_height"],
 )  # fmt: skip
 def test_the_controller_options_reach_the_rollouts_and_the_run_s_policy_files(option):
     default, changed = tiny_config(), tiny_config(**option)

@@ -33,7 +33,7 @@ else:  # pragma: no cover - Python 3.10
 
 from melp._core import MAX_COMMAND_ACCELERATION, MAX_FLIGHT_FOOT_LIFT
 from melp.digit.controller import DEFAULT_CONFIG as DEFAULT_CONTROLLER
-from melp.digit.controller import HIP_YAW_IN_STANCE, REWARD_FORMS
+from melp.digit.controller import HIP_YAW_IN_STANCE, REWARD_FORMS, controller_config
 from melp.digit.terrain import TERRAINS
 
 DEFAULT_CONFIG_PATH = Path(__file__).with_name("default.toml")
@@ -43,7 +43,7 @@ MASK_NAMES = ("physical", "warm_start")
 BACKENDS = ("local", "ray")
 CONTROL_DT: float = DEFAULT_CONTROLLER["control_dt"]  # s, the control period training uses
 CONTROLLER_KEYS = ("hip_yaw_in_stance", "command_acceleration", "flight_foot_lift",
-                   "leg_kp", "leg_kd")  # fmt: skip
+                   "leg_kp", "leg_kd", "jump_height")  # fmt: skip
 """The keys that are controller options, recorded in a run's policy files when not the default."""
 
 
@@ -94,6 +94,7 @@ class TrainConfig:
     flight_foot_lift: float
     leg_kp: tuple[float, float, float]
     leg_kd: tuple[float, float, float]
+    jump_height: tuple[float, float]
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -154,6 +155,10 @@ class TrainConfig:
         for name in ("leg_kp", "leg_kd"):
             need(all(g > 0 for g in getattr(self, name)), name,
                  "three numbers > 0 (hip roll, hip pitch, knee)")  # fmt: skip
+        try:  # the controller's own bounds, named as it names them
+            controller_config({"jump_height": list(self.jump_height)})
+        except ValueError as error:
+            raise ValueError(str(error)) from None
         for name in ("initial_policy", "model_path"):
             path = getattr(self, name)
             need(path == "" or Path(path).is_file(), name, '"" or an existing file')
@@ -213,7 +218,7 @@ def _toml_value(value: Any) -> str:
     raise TypeError(f"cannot write {value!r} as TOML")
 
 
-_FLOAT_TUPLES = {"tuple[float, float]": "two numbers [lo, hi]",
+_FLOAT_TUPLES = {"tuple[float, float]": "two numbers",
                  "tuple[float, float, float]": "three numbers",
                  "tuple[float, float, float, float]": "four numbers"}  # fmt: skip
 
