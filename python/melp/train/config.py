@@ -155,10 +155,8 @@ class TrainConfig:
         for name in ("leg_kp", "leg_kd"):
             need(all(g > 0 for g in getattr(self, name)), name,
                  "three numbers > 0 (hip roll, hip pitch, knee)")  # fmt: skip
-        try:  # the controller's own bounds, named as it names them
-            controller_config({"jump_height": list(self.jump_height)})
-        except ValueError as error:
-            raise ValueError(str(error)) from None
+        # the controller's own bounds, named as it names them
+        controller_config({"jump_height": list(self.jump_height)})
         for name in ("initial_policy", "model_path"):
             path = getattr(self, name)
             need(path == "" or Path(path).is_file(), name, '"" or an existing file')
