@@ -3,6 +3,8 @@ the flights' pitch change it explains."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -16,6 +18,13 @@ from melp.digit.momentum import (
     flight_pitch,
     main,
 )
+
+PROBES = Path(__file__).resolve().parents[1] / "training" / "probes"
+STAGE_8_SHIPPED = PROBES / (
+    "stage8-it105-lateral-gain-5-foot-lift-flight-hip-roll-flight-knee-pitch-placement-0.65"
+    "-sideways-push.json"
+)
+"""The policy shipped until stage 9 (``melp.policy.DIGIT_TRAINED`` before it)."""
 
 
 @pytest.fixture(scope="module")
@@ -102,10 +111,10 @@ def test_the_command_line_measures_a_baseline(capsys) -> None:
 
 @pytest.mark.slow
 def test_the_angular_momentum_at_liftoff_sets_the_trained_policys_pitch_in_flight() -> None:
-    """The README's figures ("What pitches the torso"): the momentum at liftoff
-    times the flight's duration, with the duration, explains most of the pitch
-    change (0.84; the momentum term alone 0.25)."""
-    episodes = episode_flights([0.0, 0.1, 0.2], seconds=15.0, controller="trained")
+    """The README's figures ("What pitches the torso"), of the policy shipped until
+    stage 9: the momentum at liftoff times the flight's duration, with the
+    duration, explains most of the pitch change (0.84; the momentum term alone 0.25)."""
+    episodes = episode_flights([0.0, 0.1, 0.2], seconds=15.0, controller=str(STAGE_8_SHIPPED))
     assert [(len(f.duration_s), survived) for f, survived in episodes] == [
         (33, 15.0), (31, 15.0), (29, 15.0)]  # fmt: skip
     fit = fit_pitch_change(Flights.concatenate([f for f, _ in episodes]))

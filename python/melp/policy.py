@@ -43,47 +43,36 @@ constants of the controller were tuned) is kept as
 ``training/digit-trained/initial_policy.json``."""
 
 DIGIT_TRAINED = Path(__file__).with_name("policies") / "digit_trained.json"
-"""The shipped policy of the project's ARS runs: stage 8's iteration 105
-(``training/digit-trained-stage8``, kept there as ``snapshots/iteration-0105.json``,
-with the run's command, configuration, code version, learning curve and
-resumable checkpoint) with edits by hand afterwards: its stance hip roll's
-weight on ``ydot_error`` × 5, so that it follows lateral commands of ±0.1 m/s
-(``training/probes/stage8-it105-lateral-gain-5.json``), then its feet lifted in
-flight (the controller option ``flight_foot_lift = 0.04`` m), which halves the
-torso's pitch, with its ``foot_x`` placement retuned for the lift (bias
-+0.0012, the weight on ``nominal_foot_x`` × 0.95;
-``training/probes/stage8-it105-lateral-gain-5-foot-lift.json``), then its hip
-roll held stiffer in flight (the controller options ``leg_kp = [1500, 300, 300]``
-N m/rad and ``leg_kd = [20, 8, 8]`` N m s/rad, against 300 and 8 on every leg
-joint), which keeps the torso's roll within ±1°
-(``training/probes/stage8-it105-lateral-gain-5-foot-lift-flight-hip-roll.json``),
-then its knee held stiffer in flight too (``leg_kp = [1500, 300, 450]``,
-``leg_kd = [20, 8, 10]``) with its ``foot_x`` placement retuned (the weight on
-``nominal_foot_x`` × 0.65 and the bias at −0.00152; the ``foot_x_residual``
-weights on ``hop_velocity_error`` × 2, on ``pitch`` × 2.5 and on
-``xdot_error`` × 1.3) and its stance knee's bias × 1.03, which lets it descend
-12°
-(``training/probes/stage8-it105-lateral-gain-5-foot-lift-flight-hip-roll-flight-knee-pitch-placement-0.65.json``),
-then its stance ``knee_lateral`` weights on ``roll`` × 1.5 and on
-``roll_rate`` × 1.25, ``hip_yaw`` on ``yaw_error`` × 0.7 and ``foot_y_residual``
-on ``roll`` × 0.67, which let it hop under the 30 N sideways push; the same file as
-``training/probes/stage8-it105-lateral-gain-5-foot-lift-flight-hip-roll-flight-knee-pitch-placement-0.65-sideways-push.json``,
-and the README gives the one lines that make them. It was trained with the
-controller options ``hip_yaw_in_stance = "neutral"`` and
-``command_acceleration = 0.1`` (m/s²), which its file records with
-``flight_foot_lift``, ``leg_kp`` and ``leg_kd``
-(``SparseLinearPolicy.controller_options``; pass them as ``controller=`` to
-``BatchRollout`` or the environment), from stage 7's iteration 120 with its
-stance hip pitch's weight on ``x_error`` halved by hand, and chosen among the
-run's snapshots on Table I. Stages 1–4 go back to the warm start before
-:data:`DIGIT_WARM_START` (``training/digit-trained/initial_policy.json``) with
-the ``physical`` mask. In the full ``python -m melp.eval`` (30 s trials,
-3 seeds) it hops perpetually at every command to 0.45 m/s and under the 30 N
-sideways push (2 seeds of 3), tracks ±0.15 m/s sideways and the 0 → 90° turn at
-0.2 m/s within 0.045 rad RMS, drifts 0.0075 m/s at a zero command, climbs 14°,
-descends 12°, keeps its torso's roll within (−0.68°, 0.74°) and its yaw within
-(−0.31°, 0.90°), and survives every transfer row; it is still short of the
-paper's trained policy in speed, pitch (10.5°) and the step
-(``training/README.md`` says what limits it)."""
+"""The shipped policy of the project's ARS runs: stage 9's iteration 10
+(``training/digit-trained-stage9``, kept there as ``snapshots/iteration-0010.json``,
+the same bytes, with the run's command, configuration, code version, learning
+curve and resumable checkpoint). Stage 9 trained, with the velocity-gated
+reward and a fifth of its episodes in place, from a hand variant
+(``training/probes/speed-gated-it30-foot-x-bias-0.001-nominal-0.85.json``: the
+``foot_x`` bias at −0.001 and its weight on ``nominal_foot_x`` × 0.85, which
+take out the drift) of iteration 30 of the gated speed probe
+(``training/probes/speed-jump-slope-0.15-gated-it30.json``), which trained from
+the policy shipped before it with the controller option
+``jump_height = [0.04, 0.15]`` (m). That policy, stage 8's iteration 105 with
+hand edits (the lateral gain, the flight foot lift, the stiffer flight hip roll
+and knee, the torso's pitch in the foot placement, the sideways push's roll
+weights), is kept as
+``training/probes/stage8-it105-lateral-gain-5-foot-lift-flight-hip-roll-flight-knee-pitch-placement-0.65-sideways-push.json``;
+``training/README.md`` gives each step. Its file records its controller
+options (``hip_yaw_in_stance = "neutral"``, ``command_acceleration = 0.1``
+m/s², ``flight_foot_lift = 0.04`` m, ``leg_kp = [1500, 300, 450]`` N m/rad,
+``leg_kd = [20, 8, 10]`` N m s/rad, ``jump_height = [0.04, 0.15]``;
+``SparseLinearPolicy.controller_options``: pass them as ``controller=`` to
+``BatchRollout`` or the environment). Stages 1–4 go back to the warm start
+before :data:`DIGIT_WARM_START` (``training/digit-trained/initial_policy.json``)
+with the ``physical`` mask. In the full ``python -m melp.eval`` (30 s trials,
+3 seeds, MuJoCo 4.2.0) it hops perpetually to 0.55 m/s (0.05–0.06 m/s too
+fast at 0.1–0.25 m/s, which the sweep fails) and
+under the 30 N sideways push (2 seeds of 3), tracks ±0.15 m/s sideways and the
+0 → 90° turn at 0.2 m/s within 0.042 rad RMS, drifts 0.0036 m/s at a zero
+command, climbs 19°, descends 12°, keeps its torso's roll within (−0.59°, 0.40°)
+and its yaw within (−0.37°, 0.86°), and survives every transfer row; it is
+still short of the issue's targets in speed (0.6 m/s), pitch (10.6°) and the
+step (3 cm) (``training/README.md`` says what limits it)."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]
