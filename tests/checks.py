@@ -8,6 +8,17 @@ from pathlib import Path
 import numpy as np
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+STAGE_8_SHIPPED = (
+    REPO_ROOT
+    / "training"
+    / "probes"
+    / (
+        "stage8-it105-lateral-gain-5-foot-lift-flight-hip-roll-flight-knee-pitch-placement-0.65"
+        "-sideways-push.json"
+    )
+)
+"""The policy shipped until stage 9 (``melp.policy.DIGIT_TRAINED`` before it), whose
+measurements some README figures and tests keep."""
 
 
 def bits(a) -> np.ndarray:

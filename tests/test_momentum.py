@@ -3,12 +3,11 @@ the flights' pitch change it explains."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import mujoco
 import numpy as np
 import pytest
 
+from checks import STAGE_8_SHIPPED
 from melp.digit.model import load_model
 from melp.digit.momentum import (
     Flights,
@@ -18,13 +17,6 @@ from melp.digit.momentum import (
     flight_pitch,
     main,
 )
-
-PROBES = Path(__file__).resolve().parents[1] / "training" / "probes"
-STAGE_8_SHIPPED = PROBES / (
-    "stage8-it105-lateral-gain-5-foot-lift-flight-hip-roll-flight-knee-pitch-placement-0.65"
-    "-sideways-push.json"
-)
-"""The policy shipped until stage 9 (``melp.policy.DIGIT_TRAINED`` before it)."""
 
 
 @pytest.fixture(scope="module")

@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from checks import STAGE_8_SHIPPED
 from melp.digit import FOOT_BODIES, load_model, standing_state
 from melp.digit.contacts import (
     FootContacts,
@@ -450,17 +451,19 @@ def test_a_flight_foot_lift_raises_the_soles_in_flight() -> None:
 
 
 def test_stiffer_flight_hip_roll_gains_narrow_the_torso_roll() -> None:
-    """The shipped policy's flight hip-roll PD (``leg_kp``, ``leg_kd``: 1500 N m/rad
-    and 20 N m s/rad, in its file's controller options, with its knee's at 450 and
-    10) keeps its torso's roll
+    """The flight hip-roll PD of the policy shipped until stage 9 (``leg_kp``,
+    ``leg_kd``: 1500 N m/rad and 20 N m s/rad, in its file's controller options, with
+    its knee's at 450 and 10; the shipped policy has the same) keeps its torso's roll
     within the paper's +-1 deg, in MuJoCo, where the controller's default gains
     (300 and 8 on every leg joint) let it roll past 1 deg (measured: 0.74 and
     0.52 deg against 1.04 and 1.07 deg, 5 s at 0 and 0.2 m/s, after the first second;
-    before the sideways push's stance roll weights: 0.24 and 0.53 against 1.19 and 1.91)."""
+    before the sideways push's stance roll weights: 0.24 and 0.53 against 1.19 and 1.91;
+    the shipped policy, stage 9's: 0.56 and 0.37 against 0.78 and 1.04)."""
     from melp.eval.trials import Trial, run_trials
 
-    controller = resolve_controller("trained")
-    assert controller.policy.controller_options["leg_kp"] == [1500.0, 300.0, 450.0]
+    controller = resolve_controller(str(STAGE_8_SHIPPED))
+    for policy in (controller.policy, resolve_controller("trained").policy):
+        assert policy.controller_options["leg_kp"] == [1500.0, 300.0, 450.0]
     default = {"leg_kp": DEFAULT_CONFIG["leg_kp"], "leg_kd": DEFAULT_CONFIG["leg_kd"]}
     peaks = {}
     for name, options in (("own", None), ("default", {"controller": default})):
