@@ -179,7 +179,12 @@ def test_quick_json_on_one_controller_yields_every_metric(tmp_path):
     assert set(results["initial"]) == set(METRIC_KEYS)
     assert "[eval initial]" in run.stderr  # progress on stderr
     assert (out / "table.md").read_text().startswith("| metric |")
-    assert json.loads((out / "results.json").read_text())["controllers"] == results
+    record = json.loads((out / "results.json").read_text())
+    assert record["controllers"] == results
+    import mujoco
+
+    assert record["config"]["mujoco_version"] == mujoco.__version__  # what made the figures
+    assert record["config"]["code_version"].startswith("melp ")
 
 
 def test_attitude_is_read_from_the_base_quaternion():

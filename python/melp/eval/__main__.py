@@ -126,10 +126,17 @@ def _stderr(message: str) -> None:
 
 
 def _config_record(config: EvalConfig, base_options: dict, names: list[str]) -> dict:
+    """What produced the figures: the options, the command, melp's and MuJoCo's versions
+    (long trials are chaotic in the simulator's arithmetic, so MuJoCo's version matters)."""
     import dataclasses
 
+    import mujoco
+
+    from melp.train.checkpoint import code_version
+
     return {"eval": dataclasses.asdict(config), "world": base_options, "controllers": names,
-            "command": "python -m melp.eval " + " ".join(sys.argv[1:])}  # fmt: skip
+            "command": "python -m melp.eval " + " ".join(sys.argv[1:]),
+            "code_version": code_version(), "mujoco_version": mujoco.__version__}  # fmt: skip
 
 
 if __name__ == "__main__":
