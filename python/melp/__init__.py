@@ -16,6 +16,7 @@ Modules:
 * :mod:`melp.envs` — ``melp/DigitHop-v0`` (registered here).
 * :mod:`melp.rollout` — batched closed-loop rollouts on ``mujoco.batch``.
 * :mod:`melp.rendering` — the OpenGL backend MuJoCo renders with.
+* :mod:`melp.version` — ``code_version()``, the version and commit results record.
 * :mod:`melp.bench` — benchmarks (``python -m melp.bench slip``).
 
 Command line: ``melp {train,eval,play,bench} ...`` (``python -m melp --help``).

@@ -132,7 +132,7 @@ def _config_record(config: EvalConfig, base_options: dict, names: list[str]) -> 
 
     import mujoco
 
-    from melp.train.checkpoint import code_version
+    from melp.version import code_version
 
     return {"eval": dataclasses.asdict(config), "world": base_options, "controllers": names,
             "command": "python -m melp.eval " + " ".join(sys.argv[1:]),

@@ -44,13 +44,11 @@ import fcntl
 import json
 import os
 import signal
-import subprocess
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from melp._core import __version__
 from melp.ars import ARS
 from melp.train.config import TrainConfig
 
@@ -60,21 +58,6 @@ POLICY, BEST_POLICY, PROGRESS, TENSORBOARD, SNAPSHOTS = (
     "policy.json", "best_policy.json", "progress.csv", "tensorboard", "snapshots"
 )  # fmt: skip
 DIE_IN_CHECKPOINT = "MELP_TRAIN_DIE_IN_CHECKPOINT"
-
-
-def code_version() -> str:
-    """``melp <version>`` and, in a git checkout, the commit (``+dirty`` if modified)."""
-    here = Path(__file__).resolve().parent
-    try:
-        commit = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"],
-                                capture_output=True, text=True, timeout=10)  # fmt: skip
-        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--", "."],
-                               capture_output=True, text=True, timeout=10)  # fmt: skip
-    except (OSError, subprocess.SubprocessError):
-        return f"melp {__version__}"
-    if commit.returncode != 0:
-        return f"melp {__version__}"
-    return f"melp {__version__} {commit.stdout.strip()}{'+dirty' if dirty.stdout.strip() else ''}"
 
 
 def write_atomic(path: Path, text: str, die_half_way: bool = False) -> None:

@@ -64,12 +64,12 @@ from melp.train.checkpoint import (
     TENSORBOARD,
     Checkpoint,
     RunDirectory,
-    code_version,
     write_atomic,
 )
 from melp.train.config import TrainConfig, load_config
 from melp.train.masks import trainable_mask
 from melp.train.scalars import ScalarLog
+from melp.version import code_version
 
 PROGRESS_COLUMNS = (
     "iteration",          # 0-based iteration just completed
