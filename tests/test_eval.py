@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -181,8 +182,6 @@ def test_quick_json_on_one_controller_yields_every_metric(tmp_path):
     assert (out / "table.md").read_text().startswith("| metric |")
     record = json.loads((out / "results.json").read_text())
     assert record["controllers"] == results
-    import mujoco
-
     assert record["config"]["mujoco_version"] == mujoco.__version__  # what made the figures
     assert record["config"]["code_version"].startswith("melp ")
 
