@@ -208,6 +208,11 @@ def test_the_rows_kept_are_bounded_before_anything_runs() -> None:
         ({"torque_limit_scales": ["a", 1.0]}, "torque_limit_scales must be an array of numbers"),
         ({"pushes": np.zeros((2, 2))}, r"pushes must be finite with shape \(2, 3\)"),
         ({"pushes": [[np.inf, 0, 0]] * 2}, r"pushes must be finite with shape \(2, 3\)"),
+        ({"mass_scales": [1.0]}, r"mass_scales must be 2 finite numbers > 0, got shape \(1,\)"),
+        ({"mass_scales": [1.0, 0.0]}, "mass_scales must be 2 finite numbers > 0"),
+        ({"mass_scales": [1.0, -1.1]}, "mass_scales must be 2 finite numbers > 0"),
+        ({"mass_scales": [np.nan, 1.0]}, "mass_scales must be 2 finite numbers > 0"),
+        ({"mass_scales": [1.0, "x"]}, "mass_scales must be an array of numbers"),
     ],
 )
 def test_bad_run_arguments_are_value_errors_naming_them(pair, change, match) -> None:
@@ -215,6 +220,23 @@ def test_bad_run_arguments_are_value_errors_naming_them(pair, change, match) -> 
     with pytest.raises(ValueError, match=match):
         pair.run(**arguments)
     assert pair.run(np.stack([STANDING] * 2), max_steps=3).lengths.tolist() == [3, 3]
+
+
+def test_mass_scales_give_each_simulation_the_robot_of_the_mass_scale_option(pair) -> None:
+    weights = np.stack([STANDING] * 2)
+    nominal = pair.run(weights, log=True)
+    mixed = pair.run(weights, log=True, mass_scales=[1.0, 1.3])
+    heavy = BatchRollout(nsim=2, max_seconds=SECONDS, mass_scale=1.3).run(weights, log=True)
+    positions = "base_position"
+    np.testing.assert_array_equal(mixed.logs[positions][:, 0], nominal.logs[positions][:, 0])
+    steps = heavy.lengths[1]  # the heavier robot falls sooner
+    assert mixed.lengths[1] == steps < nominal.lengths[1]
+    np.testing.assert_allclose(mixed.logs[positions][:steps, 1],
+                               heavy.logs[positions][:steps, 1], atol=1e-9)  # fmt: skip
+    masses = pair.batch.expanded("body_mass")
+    np.testing.assert_allclose(masses[1], 1.3 * pair.world.model.body_mass)
+    again = pair.run(weights, log=True)  # None: every simulation back to the nominal robot
+    np.testing.assert_array_equal(again.logs[positions], nominal.logs[positions])
 
 
 @pytest.mark.parametrize(

@@ -139,6 +139,10 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"jump_height": [0.04]}, "jump_height must be two numbers"),
         ({"jump_height": [0.04, 2.0]}, "jump_height: must be finite and in"),
         ({"jump_height": [float("nan"), 0.1]}, "jump_height"),
+        ({"mass_scale": [0.0, 1.1]}, r"mass_scale must be \[lo, hi\] with 0 < lo <= hi <= 10"),
+        ({"mass_scale": [1.1, 0.9]}, "mass_scale must be"),
+        ({"mass_scale": [1.0, 50.0]}, "mass_scale must be"),
+        ({"mass_scale": 1.1}, "mass_scale must be two numbers"),
     ],
 )
 def test_bad_config_values_are_value_errors_naming_the_key(values, match):
@@ -208,6 +212,36 @@ def test_zero_command_episodes_hop_in_place_and_leave_other_runs_alone():
         evaluation_episodes(config)  # fmt: skip
     everything = training_episodes(config.replace(zero_command_probability=1.0), 3)
     assert all(e.command == (0.0, 0.0, 0.0) for e in everything)
+
+
+def test_mass_scales_come_with_their_range_and_leave_other_runs_alone():
+    config = load_config(overrides={"directions": 40, "eval_episodes": 2})
+    plain = training_episodes(config, 3)
+    heavy = training_episodes(config.replace(mass_scale=[0.9, 1.1]), 3)
+    assert all(e.mass_scale == 1.0 for e in plain)
+    masses = [e.mass_scale for e in heavy]
+    assert all(0.9 <= m <= 1.1 for m in masses) and len(set(masses)) == 40
+    assert min(masses) < 0.95 and max(masses) > 1.05
+    # Drawn only when asked for (runs without it keep their episodes), after an
+    # episode's other draws; the evaluation episodes keep the nominal robot.
+    for e, h in zip(plain, heavy, strict=True):
+        assert (e.command, e.seed, e.torque_limit_scale, e.push) == \
+            (h.command, h.seed, h.torque_limit_scale, h.push)  # fmt: skip
+    assert evaluation_episodes(config.replace(mass_scale=[0.9, 1.1])) == evaluation_episodes(config)
+    fixed = training_episodes(config.replace(mass_scale=[1.1, 1.1]), 3)
+    assert {e.mass_scale for e in fixed} == {1.1}
+
+
+def test_each_episode_runs_on_its_own_mass_scale():
+    config = tiny_config(directions=2, eval_episodes=1, mass_scale=[0.8, 1.2])
+    episodes = iteration_episodes(config, 0)
+    rollout = EpisodeRollout(config)
+    weights = np.stack([policy_of(initial_checkpoint(config)).weights] * len(episodes))
+    rollout.run(weights, None, None, episodes, max_steps=2)
+    masses = rollout.rollout.batch.expanded("body_mass")
+    scales = masses[:, 1:].sum(axis=1) / rollout.world.model.body_mass[1:].sum()
+    np.testing.assert_allclose(scales, [e.mass_scale for e in episodes])
+    assert scales[-1] == pytest.approx(1.0) and len(set(np.round(scales[:2], 9))) == 2
 
 
 def test_each_episode_gets_its_own_torque_limit_and_push():

@@ -376,6 +376,21 @@ class BatchSimulations:
         self.nsim = nsim
         self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self.ctrl, self.xfrc_applied = self.batch.bind("ctrl"), self.batch.bind("xfrc_applied")
+        self._nominal_inertia = (model.body_mass.copy(), model.body_inertia.copy())
+        self._mass_scales = np.ones(nsim)
+
+    def set_mass_scales(self, scales: np.ndarray | None) -> None:
+        """Simulation ``b`` runs with every body's mass and inertia × ``scales[b]``
+        (``None``: all × 1), as ``HopOptions.mass_scale`` does to the whole model,
+        to rounding. The batch's model is left shared until a scale is not 1."""
+        scales = np.ones(self.nsim) if scales is None else np.asarray(scales, dtype=np.float64)
+        if np.array_equal(scales, self._mass_scales):
+            return
+        mass, inertia = self._nominal_inertia
+        self.batch.expand("body_mass")[:] = scales[:, None] * mass
+        self.batch.expand("body_inertia")[:] = scales[:, None, None] * inertia
+        self.batch.set_const()  # the subtree masses and the rest derived from them
+        self._mass_scales = scales.copy()
 
     def _warnings(self) -> np.ndarray:
         # (nsim,) counts: the last axis of warning is MuJoCo's (lastinfo, number)

@@ -43,7 +43,9 @@ Rules that matter:
 * ``initial_qvel`` (B, nv) replaces the standing state's zero velocity;
   ``torque_limit_scales`` (B,) and ``pushes`` (B, 3) (N, world frame, on the
   base in every stance) replace the options' ``torque_limit_scale`` and
-  ``push_force``, per simulation.
+  ``push_force``, per simulation; ``mass_scales`` (B,) multiply simulation
+  ``b``'s every body mass and inertia (the option ``mass_scale`` does it to all,
+  the same to rounding), while the controller keeps the nominal model.
 * The option ``actuation_delay`` holds each control output back that long.
 * Sizes are bounded before anything is allocated: ``nsim`` <=
   ``melp._core.MAX_NSIM``, ``max_steps`` <= the episode's length, and
@@ -126,6 +128,7 @@ class BatchRollout:
         initial_qvel: np.ndarray | None = None,
         torque_limit_scales: Sequence[float] | None = None,
         pushes: np.ndarray | Sequence[Sequence[float]] | None = None,
+        mass_scales: Sequence[float] | None = None,
     ) -> RolloutResult:
         """Runs one episode per simulation to its end (or ``max_steps`` control steps)."""
         n, world = self.nsim, self.world
@@ -181,11 +184,18 @@ class BatchRollout:
             pushes = _floats("pushes", pushes)
             if pushes.shape != (n, 3) or not np.all(np.isfinite(pushes)):
                 raise ValueError(f"pushes must be finite with shape ({n}, 3), got {pushes.shape}")
+        if mass_scales is not None:
+            mass_scales = _floats("mass_scales", mass_scales)
+            positive = np.all(np.isfinite(mass_scales) & (mass_scales > 0))
+            if mass_scales.shape != (n,) or not positive:
+                raise ValueError(f"mass_scales must be {n} finite numbers > 0, "
+                                 f"got shape {mass_scales.shape}")  # fmt: skip
         seeds = [world.episode_seed(seeding.np_random(s)[0]) for s in seeds]
         schedules = [world.schedule(c, name, s)
                      for c, name, s in zip(commands, names, seeds, strict=True)]  # fmt: skip
         episode = (seeds, initial_qvel, torque_limit_scales, pushes)
         with self._lock:
+            self.simulations.set_mass_scales(mass_scales)
             return self._run(weights, mean, std, schedules, episode, log, steps, on_step)
 
     def _run(self, weights, mean, std, schedules, episode, log, steps, on_step) -> RolloutResult:

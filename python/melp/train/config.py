@@ -82,6 +82,7 @@ class TrainConfig:
     torque_limit_min: float
     push_forward_max: float
     push_lateral_max: float
+    mass_scale: tuple[float, float]
     terrain: str
     slope_deg: float
     step_height: float
@@ -134,6 +135,8 @@ class TrainConfig:
         need(0.0 < self.torque_limit_min <= 1.0, "torque_limit_min", "in (0, 1]")
         need(self.push_forward_max >= 0, "push_forward_max", ">= 0 N")
         need(self.push_lateral_max >= 0, "push_lateral_max", ">= 0 N")
+        lo, hi = self.mass_scale
+        need(0.0 < lo <= hi <= 10.0, "mass_scale", "[lo, hi] with 0 < lo <= hi <= 10")
         need(self.terrain in TERRAINS, "terrain", f"one of {TERRAINS}")
         need(-45.0 < self.slope_deg < 45.0, "slope_deg", "in (-45, 45) deg")
         need(0.0 < self.step_height <= 0.5, "step_height", "in (0, 0.5] m")

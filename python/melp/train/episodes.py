@@ -14,14 +14,18 @@ Rules that matter:
   so ranking directions by max(r+, r−) compares like with like.
 * The last ``E = eval_episodes`` episodes evaluate the current policy on the
   same episodes every iteration (heading velocities spread over the training
-  range, no lateral command, no ramp, full torque, no push), so their return
+  range, no lateral command, no ramp, full torque, no push, the nominal
+  mass), so their return
   compares iterations.
 * Every draw comes from ``numpy.random.default_rng([seed, iteration])``, and
-  every episode draws every value whether its option is on or not: the
-  episodes are a pure function of (seed, iteration, config), which is what
-  makes a resumed run identical.
+  every episode draws every value whether its option is on or not (but those
+  of the options added later, which are drawn only when on, so that older runs
+  keep their episodes: turns and zero commands last, the mass scales from
+  ``default_rng([seed, iteration, MASS_STREAM])``, which changes no other
+  draw): the episodes are a pure function of (seed, iteration, config), which
+  is what makes a resumed run identical.
 * :class:`EpisodeRollout` runs each episode with its own schedule, torque
-  limit and push (the per-simulation arguments of
+  limit, push and mass scale (the per-simulation arguments of
   :meth:`melp.rollout.BatchRollout.run`).
 """
 
@@ -36,6 +40,7 @@ from melp.rollout import BatchRollout, RolloutResult
 from melp.train.config import TrainConfig
 
 EVAL_STREAM = 2**32  # the evaluation episodes' rng key, outside every iteration's
+MASS_STREAM = 1  # the third key of the mass scales' rng, beside (seed, iteration)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,6 +53,7 @@ class Episode:
     seed: int
     torque_limit_scale: float  # in (0, 1]
     push: tuple[float, float, float]  # N, world frame, on the base in every stance
+    mass_scale: float = 1.0  # every body's mass and inertia x this (the controller's stay nominal)
 
     @property
     def command(self) -> tuple[float, float, float]:
@@ -85,6 +91,10 @@ def training_episodes(config: TrainConfig, iteration: int) -> list[Episode]:
         schedule = _schedule(ramp, config.quasi_static_yaw, turn)
         episodes.append(Episode(float(vx), float(vy), schedule, seed, float(torque),
                                 (float(fx), float(fy), 0.0)))  # fmt: skip
+    if config.mass_scale != (1.0, 1.0):  # a stream of its own: the other draws stay as they are
+        masses = np.random.default_rng([config.seed, iteration, MASS_STREAM])
+        episodes = [dataclasses.replace(e, mass_scale=float(masses.uniform(*config.mass_scale)))
+                    for e in episodes]  # fmt: skip
     return [episodes[0]] * config.directions if config.shared_episodes else episodes
 
 
@@ -148,5 +158,6 @@ class EpisodeRollout:
             seeds=[e.seed for e in episodes],
             torque_limit_scales=[e.torque_limit_scale for e in episodes],
             pushes=[e.push for e in episodes],
+            mass_scales=[e.mass_scale for e in episodes],
             max_steps=max_steps,
         )  # fmt: skip
