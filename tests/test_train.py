@@ -222,8 +222,8 @@ def test_mass_scales_come_with_their_range_and_leave_other_runs_alone():
     masses = [e.mass_scale for e in heavy]
     assert all(0.9 <= m <= 1.1 for m in masses) and len(set(masses)) == 40
     assert min(masses) < 0.95 and max(masses) > 1.05
-    # Drawn only when asked for (runs without it keep their episodes), after an
-    # episode's other draws; the evaluation episodes keep the nominal robot.
+    # Drawn only when asked for, from a stream of their own: every other draw of
+    # every episode stays as it was; the evaluation episodes keep the nominal robot.
     for e, h in zip(plain, heavy, strict=True):
         assert (e.command, e.seed, e.torque_limit_scale, e.push) == \
             (h.command, h.seed, h.torque_limit_scale, h.push)  # fmt: skip
