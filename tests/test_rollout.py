@@ -213,6 +213,10 @@ def test_the_rows_kept_are_bounded_before_anything_runs() -> None:
         ({"mass_scales": [1.0, -1.1]}, "mass_scales must be 2 finite numbers > 0"),
         ({"mass_scales": [np.nan, 1.0]}, "mass_scales must be 2 finite numbers > 0"),
         ({"mass_scales": [1.0, "x"]}, "mass_scales must be an array of numbers"),
+        ({"slopes_deg": [0.0]}, r"slopes_deg must be 2 finite numbers in \(-45, 45\) deg"),
+        ({"slopes_deg": [0.0, 45.0]}, r"slopes_deg must be 2 finite numbers in \(-45, 45\)"),
+        ({"slopes_deg": [np.nan, 0.0]}, r"slopes_deg must be 2 finite numbers in \(-45, 45\)"),
+        ({"slopes_deg": [0.0, "x"]}, "slopes_deg must be an array of numbers"),
     ],
 )
 def test_bad_run_arguments_are_value_errors_naming_them(pair, change, match) -> None:
@@ -237,6 +241,29 @@ def test_mass_scales_give_each_simulation_the_robot_of_the_mass_scale_option(pai
     np.testing.assert_allclose(masses[1], 1.3 * pair.world.model.body_mass)
     again = pair.run(weights, log=True)  # None: every simulation back to the nominal robot
     np.testing.assert_array_equal(again.logs[positions], nominal.logs[positions])
+
+
+def test_slopes_give_each_simulation_the_floor_and_standing_state_of_the_slope_terrain(pair):
+    weights = np.stack([STANDING] * 2)
+    nominal = pair.run(weights, log=True)
+    mixed = pair.run(weights, log=True, slopes_deg=[0.0, -10.0], mass_scales=[1.0, 1.1])
+    downhill = BatchRollout(nsim=2, max_seconds=SECONDS, terrain="slope", slope_deg=-10.0,
+                            mass_scale=1.1).run(weights, log=True)  # fmt: skip
+    positions = "base_position"
+    np.testing.assert_array_equal(mixed.logs[positions][:, 0], nominal.logs[positions][:, 0])
+    steps = downhill.lengths[1]
+    assert mixed.lengths[1] == steps
+    np.testing.assert_allclose(mixed.logs[positions][:steps, 1],
+                               downhill.logs[positions][:steps, 1], atol=1e-9)  # fmt: skip
+    assert not np.allclose(mixed.logs[positions][:steps, 1], nominal.logs[positions][:steps, 1])
+    again = pair.run(weights, log=True)  # None: every simulation back on the flat floor
+    np.testing.assert_array_equal(again.logs[positions], nominal.logs[positions])
+
+
+def test_slopes_need_a_plane_floor() -> None:
+    steps = BatchRollout(nsim=1, max_seconds=SECONDS, terrain="steps")
+    with pytest.raises(ValueError, match="slopes_deg tilts the floor plane: it needs the terrain"):
+        steps.run(STANDING[None], slopes_deg=[5.0])
 
 
 @pytest.mark.parametrize(

@@ -7,6 +7,7 @@ in a subprocess, the rest call the CLI's ``main`` or the Trainer in-process.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import os
@@ -20,6 +21,7 @@ import pytest
 
 from checks import REPO_ROOT, user_error
 from melp._core import ACTION_NAMES, ACTION_PARITY, OBSERVATION_NAMES, OBSERVATION_PARITY
+from melp.digit import FLOOR_GEOM
 from melp.digit.controller import DEFAULT_CONFIG as DEFAULT_CONTROLLER
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 from melp.train import Trainer, initial_checkpoint, load_config, policy_of
@@ -143,6 +145,13 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"mass_scale": [1.1, 0.9]}, "mass_scale must be"),
         ({"mass_scale": [1.0, 50.0]}, "mass_scale must be"),
         ({"mass_scale": 1.1}, "mass_scale must be two numbers"),
+        ({"slope_probability": 1.5}, r"slope_probability must be in \[0, 1\]"),
+        (
+            {"slope_probability": 0.5, "terrain": "steps"},
+            'slope_probability must be 0 unless terrain = "flat"',
+        ),
+        ({"slope_range": [-50.0, 0.0]}, r"slope_range must be \[lo, hi\] deg with -45 < lo"),
+        ({"slope_range": [5.0, -5.0]}, "slope_range must be"),
     ],
 )
 def test_bad_config_values_are_value_errors_naming_the_key(values, match):
@@ -242,6 +251,46 @@ def test_each_episode_runs_on_its_own_mass_scale():
     scales = masses[:, 1:].sum(axis=1) / rollout.world.model.body_mass[1:].sum()
     np.testing.assert_allclose(scales, [e.mass_scale for e in episodes])
     assert scales[-1] == pytest.approx(1.0) and len(set(np.round(scales[:2], 9))) == 2
+
+
+def test_slopes_come_with_their_chance_and_range_and_leave_other_runs_alone():
+    config = load_config(overrides={"directions": 40, "eval_episodes": 2})
+    plain = training_episodes(config, 3)
+    mixed_config = config.replace(slope_probability=0.5, slope_range=[-12.0, -6.0])
+    mixed = training_episodes(mixed_config, 3)
+    assert all(e.slope_deg == 0.0 for e in plain)
+    slopes = [e.slope_deg for e in mixed if e.slope_deg != 0.0]
+    assert 10 <= len(slopes) <= 30 and all(-12.0 <= s <= -6.0 for s in slopes)
+    for e, m in zip(plain, mixed, strict=True):  # a stream of their own
+        if m.slope_deg == 0.0:
+            assert m == e
+        else:  # in place on the slope
+            assert (m.command, m.schedule) == ((0.0, 0.0, 0.0), "quasi_static_yaw")
+            assert (m.seed, m.torque_limit_scale, m.push) == (e.seed, e.torque_limit_scale, e.push)
+    assert evaluation_episodes(mixed_config) == evaluation_episodes(config)
+    always = config.replace(slope_probability=1.0, slope_range=[5.0, 5.0], slope_in_place=False)
+    assert {e.slope_deg for e in training_episodes(always, 3)} == {5.0}
+    assert [dataclasses.replace(e, slope_deg=0.0) for e in training_episodes(always, 3)] == plain
+
+
+def test_each_episode_runs_on_its_own_slope_from_rest_on_it():
+    config = tiny_config(directions=2, eval_episodes=1, slope_probability=1.0,
+                         slope_range=[-12.0, 8.0])  # fmt: skip
+    episodes = iteration_episodes(config, 0)
+    rollout = EpisodeRollout(config)
+    weights = np.stack([policy_of(initial_checkpoint(config)).weights] * len(episodes))
+    rollout.run(weights, None, None, episodes, max_steps=1)
+    floor = rollout.world.model.geom(FLOOR_GEOM).id
+    normals = [mujoco_quat_z(q) for q in rollout.rollout.batch.expanded("geom_quat")[:, floor]]
+    slopes = [-np.degrees(np.arctan2(x, z)) for x, z in normals]
+    np.testing.assert_allclose(slopes, [e.slope_deg for e in episodes], atol=1e-9)
+    assert episodes[-1].slope_deg == 0.0 and episodes[0].slope_deg != episodes[1].slope_deg
+
+
+def mujoco_quat_z(quat) -> tuple[float, float]:
+    """The x and z of the unit z axis rotated by ``quat`` (w, x, y, z)."""
+    w, x, y, z = quat
+    return 2 * (x * z + w * y), 1 - 2 * (x * x + y * y)
 
 
 def test_each_episode_gets_its_own_torque_limit_and_push():

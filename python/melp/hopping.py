@@ -35,6 +35,7 @@ Rules that matter:
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from collections import deque
@@ -48,7 +49,7 @@ import numpy as np
 from melp._core import BatchController, check_episode_options
 from melp.digit import BASE_BODY, FLOOR_GEOM, build_spec, standing_state
 from melp.digit.controller import controller_config, make_controller
-from melp.digit.terrain import TERRAINS, apply_terrain
+from melp.digit.terrain import TERRAINS, apply_terrain, slope_quat
 
 SCHEDULES = (
     "constant",
@@ -251,6 +252,19 @@ class HopWorld:
                 f"control step {control_dt} s"
             )
         self.base_body = self.model.body(BASE_BODY).id
+        self._standing_on_slope: dict[float, np.ndarray] = {}
+
+    def standing_on_slope(self, slope_deg: float) -> np.ndarray:
+        """The standing ``qpos`` of :func:`melp.digit.standing_state` with the floor
+        plane tilted to ``slope_deg`` (deg, positive uphill along +x; the flat and
+        slope terrains' floor), as :class:`BatchSimulations` ``set_models`` tilts it."""
+        slope_deg = float(slope_deg)
+        if slope_deg not in self._standing_on_slope:
+            model = copy.copy(self.model)
+            model.geom_quat[model.geom(FLOOR_GEOM).id] = slope_quat(slope_deg)
+            mujoco.mj_setConst(model, mujoco.MjData(model))  # the static floor's pose
+            self._standing_on_slope[slope_deg] = standing_state(model)[0]
+        return self._standing_on_slope[slope_deg]
 
     def controller(self, nsim: int) -> BatchController:
         return make_controller(self._controller_model, nsim, self.options.controller)
@@ -377,20 +391,34 @@ class BatchSimulations:
         self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self.ctrl, self.xfrc_applied = self.batch.bind("ctrl"), self.batch.bind("xfrc_applied")
         self._nominal_inertia = (model.body_mass.copy(), model.body_inertia.copy())
+        self._floor = model.geom(FLOOR_GEOM).id
+        self._nominal_floor = model.geom_quat[self._floor].copy()
         self._mass_scales = np.ones(nsim)
+        self._floor_quats = np.broadcast_to(self._nominal_floor, (nsim, 4)).copy()
 
-    def set_mass_scales(self, scales: np.ndarray | None) -> None:
-        """Simulation ``b`` runs with every body's mass and inertia × ``scales[b]``
-        (``None``: all × 1), as ``HopOptions.mass_scale`` does to the whole model,
-        to rounding. The batch's model is left shared until a scale is not 1."""
-        scales = np.ones(self.nsim) if scales is None else np.asarray(scales, dtype=np.float64)
-        if np.array_equal(scales, self._mass_scales):
-            return
-        mass, inertia = self._nominal_inertia
-        self.batch.expand("body_mass")[:] = scales[:, None] * mass
-        self.batch.expand("body_inertia")[:] = scales[:, None, None] * inertia
-        self.batch.set_const()  # the subtree masses and the rest derived from them
-        self._mass_scales = scales.copy()
+    def set_models(
+        self, mass_scales: np.ndarray | None = None, slopes_deg: np.ndarray | None = None
+    ) -> None:
+        """Simulation ``b`` runs with every body's mass and inertia × ``mass_scales[b]``
+        and its floor plane tilted to ``slopes_deg[b]`` (deg, positive uphill along
+        +x), as ``HopOptions``' ``mass_scale`` and slope terrain do to the whole
+        model, to rounding (``None``: the model's masses; its floor). The batch's
+        model is left shared until one differs from the model's."""
+        n = self.nsim
+        scales = np.ones(n) if mass_scales is None else np.asarray(mass_scales, dtype=np.float64)
+        quats = np.broadcast_to(self._nominal_floor, (n, 4)) if slopes_deg is None else \
+            np.array([slope_quat(s) for s in slopes_deg])  # fmt: skip
+        changed = False
+        if not np.array_equal(scales, self._mass_scales):
+            mass, inertia = self._nominal_inertia
+            self.batch.expand("body_mass")[:] = scales[:, None] * mass
+            self.batch.expand("body_inertia")[:] = scales[:, None, None] * inertia
+            self._mass_scales, changed = scales.copy(), True
+        if not np.array_equal(quats, self._floor_quats):
+            self.batch.expand("geom_quat")[:, self._floor] = quats
+            self._floor_quats, changed = quats.copy(), True
+        if changed:  # the subtree masses, the static floor's pose and the rest derived
+            self.batch.set_const()
 
     def _warnings(self) -> np.ndarray:
         # (nsim,) counts: the last axis of warning is MuJoCo's (lastinfo, number)
@@ -433,16 +461,19 @@ class HopLoop:
         initial_qvel: np.ndarray | None = None,
         torque_limit_scales: Sequence[float] | None = None,
         pushes: np.ndarray | None = None,
+        initial_qpos: np.ndarray | None = None,
     ) -> dict[str, np.ndarray]:
         """Starts an episode in every simulation, from the standing state (with
-        ``initial_qvel`` (n, nv) in place of its zero velocity, if given), with its
+        ``initial_qpos`` (n, nq) and ``initial_qvel`` (n, nv) in place of its pose
+        and zero velocity, if given), with its
         command schedule and episode seed, and, if given, its own torque limit scale
         and push force (``pushes`` (n, 3), N) in place of the options'; returns the
         first reports. The controller checks the schedules and options first: a
         failed reset changes nothing."""
         n = self.controller.nsim
         world = self.world
-        qpos = np.broadcast_to(world.initial_qpos, (n, world.model.nq))
+        qpos = np.broadcast_to(world.initial_qpos if initial_qpos is None else initial_qpos,
+                               (n, world.model.nq))  # fmt: skip
         qvel = np.broadcast_to(world.initial_qvel if initial_qvel is None else initial_qvel,
                                (n, world.model.nv))  # fmt: skip
         report = world.reset_controller(self.controller, range(n), qpos, qvel, schedules, seeds,

@@ -45,7 +45,10 @@ Rules that matter:
   base in every stance) replace the options' ``torque_limit_scale`` and
   ``push_force``, per simulation; ``mass_scales`` (B,) multiply simulation
   ``b``'s every body mass and inertia (the option ``mass_scale`` does it to all,
-  the same to rounding), while the controller keeps the nominal model.
+  the same to rounding), while the controller keeps the nominal model;
+  ``slopes_deg`` (B,) tilt simulation ``b``'s floor plane to a slope (deg,
+  positive uphill along +x; the terrain ``slope`` does it to all) and start it
+  from that slope's standing state, on the ``flat`` and ``slope`` terrains.
 * The option ``actuation_delay`` holds each control output back that long.
 * Sizes are bounded before anything is allocated: ``nsim`` <=
   ``melp._core.MAX_NSIM``, ``max_steps`` <= the episode's length, and
@@ -129,6 +132,7 @@ class BatchRollout:
         torque_limit_scales: Sequence[float] | None = None,
         pushes: np.ndarray | Sequence[Sequence[float]] | None = None,
         mass_scales: Sequence[float] | None = None,
+        slopes_deg: Sequence[float] | None = None,
     ) -> RolloutResult:
         """Runs one episode per simulation to its end (or ``max_steps`` control steps)."""
         n, world = self.nsim, self.world
@@ -190,12 +194,22 @@ class BatchRollout:
             if mass_scales.shape != (n,) or not positive:
                 raise ValueError(f"mass_scales must be {n} finite numbers > 0, "
                                  f"got shape {mass_scales.shape}")  # fmt: skip
+        initial_qpos = None
+        if slopes_deg is not None:
+            slopes_deg = _floats("slopes_deg", slopes_deg)
+            if slopes_deg.shape != (n,) or not np.all(np.abs(slopes_deg) < 45.0):
+                raise ValueError(f"slopes_deg must be {n} finite numbers in (-45, 45) deg, "
+                                 f"got shape {slopes_deg.shape}")  # fmt: skip
+            if world.options.terrain not in ("flat", "slope"):
+                raise ValueError("slopes_deg tilts the floor plane: it needs the terrain "
+                                 f"flat or slope, not {world.options.terrain!r}")  # fmt: skip
+            initial_qpos = np.array([world.standing_on_slope(s) for s in slopes_deg])
         seeds = [world.episode_seed(seeding.np_random(s)[0]) for s in seeds]
         schedules = [world.schedule(c, name, s)
                      for c, name, s in zip(commands, names, seeds, strict=True)]  # fmt: skip
-        episode = (seeds, initial_qvel, torque_limit_scales, pushes)
+        episode = (seeds, initial_qvel, torque_limit_scales, pushes, initial_qpos)
         with self._lock:
-            self.simulations.set_mass_scales(mass_scales)
+            self.simulations.set_models(mass_scales, slopes_deg)
             return self._run(weights, mean, std, schedules, episode, log, steps, on_step)
 
     def _run(self, weights, mean, std, schedules, episode, log, steps, on_step) -> RolloutResult:

@@ -47,6 +47,13 @@ def steps_height(x: float, step_height: float) -> float:
     return step_height * min(max(step + 1, 0), STEP_COUNT)
 
 
+def slope_quat(slope_deg: float) -> tuple[float, float, float, float]:
+    """The floor plane's orientation (w, x, y, z) for the plane z = x tan(slope_deg):
+    its normal rotated about y so that the height rises along +x."""
+    half = math.radians(-slope_deg) / 2.0
+    return (math.cos(half), 0.0, math.sin(half), 0.0)
+
+
 def _floor(spec: mujoco.MjSpec) -> mujoco.MjsGeom:
     for geom in spec.geoms:
         if geom.name == FLOOR_GEOM:
@@ -70,9 +77,7 @@ def apply_terrain(
         raise ValueError(f"step_height must be in (0, 0.5] m, got {step_height}")
     floor = _floor(spec)
     if terrain == "slope":
-        # Rotate the plane's normal about y so that the height rises along +x.
-        half = math.radians(-slope_deg) / 2.0
-        floor.quat = (math.cos(half), 0.0, math.sin(half), 0.0)
+        floor.quat = slope_quat(slope_deg)
     elif terrain == "steps":
         # The steps end further ahead than a 30 s trial at 0.4 m/s goes, and
         # the flat top beyond them keeps a faster hopper from falling off an end.

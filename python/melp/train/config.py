@@ -86,6 +86,9 @@ class TrainConfig:
     terrain: str
     slope_deg: float
     step_height: float
+    slope_probability: float
+    slope_range: tuple[float, float]
+    slope_in_place: bool
     model_path: str
     timestep: float
     reward_weights: tuple[float, float, float, float]
@@ -140,6 +143,11 @@ class TrainConfig:
         need(self.terrain in TERRAINS, "terrain", f"one of {TERRAINS}")
         need(-45.0 < self.slope_deg < 45.0, "slope_deg", "in (-45, 45) deg")
         need(0.0 < self.step_height <= 0.5, "step_height", "in (0, 0.5] m")
+        need(0.0 <= self.slope_probability <= 1.0, "slope_probability", "in [0, 1]")
+        need(self.slope_probability == 0.0 or self.terrain == "flat", "slope_probability",
+             '0 unless terrain = "flat" (the slopes replace the flat floor)')  # fmt: skip
+        lo, hi = self.slope_range
+        need(-45.0 < lo <= hi < 45.0, "slope_range", "[lo, hi] deg with -45 < lo <= hi < 45")
         steps = round(CONTROL_DT / self.timestep) if self.timestep > 0 else 0
         need(
             self.timestep == 0.0

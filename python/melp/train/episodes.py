@@ -21,11 +21,12 @@ Rules that matter:
   every episode draws every value whether its option is on or not (but those
   of the options added later, which are drawn only when on, so that older runs
   keep their episodes: turns and zero commands last, the mass scales from
-  ``default_rng([seed, iteration, MASS_STREAM])``, which changes no other
+  ``default_rng([seed, iteration, MASS_STREAM])`` and the slopes from
+  ``default_rng([seed, iteration, SLOPE_STREAM])``, which change no other
   draw): the episodes are a pure function of (seed, iteration, config), which
   is what makes a resumed run identical.
 * :class:`EpisodeRollout` runs each episode with its own schedule, torque
-  limit, push and mass scale (the per-simulation arguments of
+  limit, push, mass scale and slope (the per-simulation arguments of
   :meth:`melp.rollout.BatchRollout.run`).
 """
 
@@ -41,6 +42,7 @@ from melp.train.config import TrainConfig
 
 EVAL_STREAM = 2**32  # the evaluation episodes' rng key, outside every iteration's
 MASS_STREAM = 1  # the third key of the mass scales' rng, beside (seed, iteration)
+SLOPE_STREAM = 2  # the third key of the slopes' rng
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,6 +56,7 @@ class Episode:
     torque_limit_scale: float  # in (0, 1]
     push: tuple[float, float, float]  # N, world frame, on the base in every stance
     mass_scale: float = 1.0  # every body's mass and inertia x this (the controller's stay nominal)
+    slope_deg: float = 0.0  # the floor's slope (deg, positive uphill along +x), from rest on it
 
     @property
     def command(self) -> tuple[float, float, float]:
@@ -68,6 +71,16 @@ def _schedule(ramp: bool, yaw: bool, turn: bool = False) -> str:
     if ramp:
         return "velocity_ramp_and_yaw" if yaw else "velocity_ramp"
     return "quasi_static_yaw" if yaw else "constant"
+
+
+def _on_slope(episode: Episode, slope_deg: float, in_place: bool) -> Episode:
+    """``episode`` on a slope, hopping in place (held, no ramp; the yaw schedule
+    is kept) if ``in_place``."""
+    if not in_place:
+        return dataclasses.replace(episode, slope_deg=slope_deg)
+    yaw = "yaw" in episode.schedule and "turn" not in episode.schedule
+    return dataclasses.replace(episode, slope_deg=slope_deg, heading_velocity=0.0,
+                               lateral_velocity=0.0, schedule=_schedule(False, yaw))  # fmt: skip
 
 
 def training_episodes(config: TrainConfig, iteration: int) -> list[Episode]:
@@ -95,6 +108,12 @@ def training_episodes(config: TrainConfig, iteration: int) -> list[Episode]:
         masses = np.random.default_rng([config.seed, iteration, MASS_STREAM])
         episodes = [dataclasses.replace(e, mass_scale=float(masses.uniform(*config.mass_scale)))
                     for e in episodes]  # fmt: skip
+    if config.slope_probability > 0:  # a stream of its own too
+        slopes = np.random.default_rng([config.seed, iteration, SLOPE_STREAM])
+        draws = [(slopes.random(), slopes.uniform(*config.slope_range)) for _ in episodes]
+        episodes = [_on_slope(e, float(s), config.slope_in_place)
+                    if r < config.slope_probability else e
+                    for e, (r, s) in zip(episodes, draws, strict=True)]  # fmt: skip
     return [episodes[0]] * config.directions if config.shared_episodes else episodes
 
 
@@ -159,5 +178,6 @@ class EpisodeRollout:
             torque_limit_scales=[e.torque_limit_scale for e in episodes],
             pushes=[e.push for e in episodes],
             mass_scales=[e.mass_scale for e in episodes],
+            slopes_deg=[e.slope_deg for e in episodes] if self.config.slope_probability else None,
             max_steps=max_steps,
         )  # fmt: skip
