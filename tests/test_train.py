@@ -152,6 +152,7 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ),
         ({"slope_range": [-50.0, 0.0]}, r"slope_range must be \[lo, hi\] deg with -45 < lo"),
         ({"slope_range": [5.0, -5.0]}, "slope_range must be"),
+        ({"initial_speed_std": -0.1}, r"initial_speed_std must be in \[0, 1\] m/s"),
     ],
 )
 def test_bad_config_values_are_value_errors_naming_the_key(values, match):
@@ -285,6 +286,37 @@ def test_each_episode_runs_on_its_own_slope_from_rest_on_it():
     slopes = [-np.degrees(np.arctan2(x, z)) for x, z in normals]
     np.testing.assert_allclose(slopes, [e.slope_deg for e in episodes], atol=1e-9)
     assert episodes[-1].slope_deg == 0.0 and episodes[0].slope_deg != episodes[1].slope_deg
+
+
+def test_initial_speeds_come_with_their_spread_and_leave_other_runs_alone():
+    config = load_config(overrides={"directions": 40, "eval_episodes": 2})
+    plain = training_episodes(config, 3)
+    moving = training_episodes(config.replace(initial_speed_std=0.05), 3)
+    assert all(e.initial_velocity == (0.0, 0.0) for e in plain)
+    velocities = np.array([e.initial_velocity for e in moving])
+    assert 0.03 < velocities.std() < 0.07 and len(set(velocities.ravel())) == 80
+    for e, m in zip(plain, moving, strict=True):  # a stream of their own
+        assert dataclasses.replace(m, initial_velocity=(0.0, 0.0)) == e
+    assert evaluation_episodes(config.replace(initial_speed_std=0.05)) == \
+        evaluation_episodes(config)  # fmt: skip
+
+
+def test_each_episode_starts_with_its_own_base_velocity():
+    config = tiny_config(directions=2, eval_episodes=1, initial_speed_std=0.05)
+    episodes = iteration_episodes(config, 0)
+    rollout = EpisodeRollout(config)
+    started = []
+    simulations = rollout.rollout.simulations
+    reset = simulations.reset
+    simulations.reset = lambda qpos, qvel: started.append(qvel.copy()) or reset(qpos, qvel)
+    weights = np.stack([policy_of(initial_checkpoint(config)).weights] * len(episodes))
+    rollout.run(weights, None, None, episodes, max_steps=1)
+    expected = [e.initial_velocity for e in episodes]
+    np.testing.assert_array_equal(started[0][:, :2], np.add(rollout.world.initial_qvel[:2],
+                                                            expected))  # fmt: skip
+    np.testing.assert_array_equal(started[0][:, 2:], np.broadcast_to(
+        rollout.world.initial_qvel[2:], (len(episodes), rollout.world.model.nv - 2)))  # fmt: skip
+    assert expected[-1] == (0.0, 0.0) and expected[0] != expected[1]
 
 
 def mujoco_quat_z(quat) -> tuple[float, float]:

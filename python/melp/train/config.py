@@ -83,6 +83,7 @@ class TrainConfig:
     push_forward_max: float
     push_lateral_max: float
     mass_scale: tuple[float, float]
+    initial_speed_std: float
     terrain: str
     slope_deg: float
     step_height: float
@@ -140,6 +141,7 @@ class TrainConfig:
         need(self.push_lateral_max >= 0, "push_lateral_max", ">= 0 N")
         lo, hi = self.mass_scale
         need(0.0 < lo <= hi <= 10.0, "mass_scale", "[lo, hi] with 0 < lo <= hi <= 10")
+        need(0.0 <= self.initial_speed_std <= 1.0, "initial_speed_std", "in [0, 1] m/s")
         need(self.terrain in TERRAINS, "terrain", f"one of {TERRAINS}")
         need(-45.0 < self.slope_deg < 45.0, "slope_deg", "in (-45, 45) deg")
         need(0.0 < self.step_height <= 0.5, "step_height", "in (0, 0.5] m")

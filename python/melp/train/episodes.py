@@ -15,19 +15,19 @@ Rules that matter:
 * The last ``E = eval_episodes`` episodes evaluate the current policy on the
   same episodes every iteration (heading velocities spread over the training
   range, no lateral command, no ramp, full torque, no push, the nominal
-  mass), so their return
+  mass, the run's terrain, from rest), so their return
   compares iterations.
 * Every draw comes from ``numpy.random.default_rng([seed, iteration])``, and
   every episode draws every value whether its option is on or not (but those
   of the options added later, which are drawn only when on, so that older runs
   keep their episodes: turns and zero commands last, the mass scales from
-  ``default_rng([seed, iteration, MASS_STREAM])`` and the slopes from
-  ``default_rng([seed, iteration, SLOPE_STREAM])``, which change no other
-  draw): the episodes are a pure function of (seed, iteration, config), which
-  is what makes a resumed run identical.
+  ``default_rng([seed, iteration, MASS_STREAM])``, the slopes and the initial
+  speeds from their own streams likewise, which change no other draw): the
+  episodes are a pure function of (seed, iteration, config), which is what
+  makes a resumed run identical.
 * :class:`EpisodeRollout` runs each episode with its own schedule, torque
-  limit, push, mass scale and slope (the per-simulation arguments of
-  :meth:`melp.rollout.BatchRollout.run`).
+  limit, push, mass scale, slope and initial velocity (the per-simulation
+  arguments of :meth:`melp.rollout.BatchRollout.run`).
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ from melp.train.config import TrainConfig
 EVAL_STREAM = 2**32  # the evaluation episodes' rng key, outside every iteration's
 MASS_STREAM = 1  # the third key of the mass scales' rng, beside (seed, iteration)
 SLOPE_STREAM = 2  # the third key of the slopes' rng
+SPEED_STREAM = 3  # the third key of the initial speeds' rng
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +58,7 @@ class Episode:
     push: tuple[float, float, float]  # N, world frame, on the base in every stance
     mass_scale: float = 1.0  # every body's mass and inertia x this (the controller's stay nominal)
     slope_deg: float = 0.0  # the floor's slope (deg, positive uphill along +x), from rest on it
+    initial_velocity: tuple[float, float] = (0.0, 0.0)  # m/s, the base's at the start, world x, y
 
     @property
     def command(self) -> tuple[float, float, float]:
@@ -114,6 +116,11 @@ def training_episodes(config: TrainConfig, iteration: int) -> list[Episode]:
         episodes = [_on_slope(e, float(s), config.slope_in_place)
                     if r < config.slope_probability else e
                     for e, (r, s) in zip(episodes, draws, strict=True)]  # fmt: skip
+    if config.initial_speed_std > 0:  # and so do these
+        speeds = np.random.default_rng([config.seed, iteration, SPEED_STREAM])
+        episodes = [dataclasses.replace(e, initial_velocity=tuple(
+                        float(v) for v in speeds.normal(0.0, config.initial_speed_std, 2)))
+                    for e in episodes]  # fmt: skip
     return [episodes[0]] * config.directions if config.shared_episodes else episodes
 
 
@@ -179,5 +186,15 @@ class EpisodeRollout:
             pushes=[e.push for e in episodes],
             mass_scales=[e.mass_scale for e in episodes],
             slopes_deg=[e.slope_deg for e in episodes] if self.config.slope_probability else None,
+            initial_qvel=self._initial_qvel(episodes),
             max_steps=max_steps,
         )  # fmt: skip
+
+    def _initial_qvel(self, episodes: list[Episode]) -> np.ndarray | None:
+        """The standing state's velocity with each episode's initial base velocity
+        (as melp.eval's trials add theirs); None when every episode starts at rest."""
+        if all(e.initial_velocity == (0.0, 0.0) for e in episodes):
+            return None
+        qvel = np.repeat(self.world.initial_qvel[None], len(episodes), axis=0)
+        qvel[:, :2] += [e.initial_velocity for e in episodes]
+        return qvel
