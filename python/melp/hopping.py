@@ -217,6 +217,10 @@ def apply_transfer(spec: mujoco.MjSpec, o: HopOptions) -> mujoco.MjSpec:
     return spec
 
 
+MAX_SLOPES_KEPT = 256
+"""The standing states on slopes :meth:`HopWorld.standing_on_slope` keeps (a few ms each)."""
+
+
 class HopWorld:
     """The compiled model, its standing state and the controller's settings."""
 
@@ -260,6 +264,8 @@ class HopWorld:
         slope terrains' floor), as :class:`BatchSimulations` ``set_models`` tilts it."""
         slope_deg = float(slope_deg)
         if slope_deg not in self._standing_on_slope:
+            if len(self._standing_on_slope) >= MAX_SLOPES_KEPT:  # training draws new ones
+                self._standing_on_slope.clear()
             model = copy.copy(self.model)
             model.geom_quat[model.geom(FLOOR_GEOM).id] = slope_quat(slope_deg)
             mujoco.mj_setConst(model, mujoco.MjData(model))  # the static floor's pose

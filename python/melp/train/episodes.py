@@ -57,7 +57,7 @@ class Episode:
     torque_limit_scale: float  # in (0, 1]
     push: tuple[float, float, float]  # N, world frame, on the base in every stance
     mass_scale: float = 1.0  # every body's mass and inertia x this (the controller's stay nominal)
-    slope_deg: float = 0.0  # the floor's slope (deg, positive uphill along +x), from rest on it
+    slope_deg: float = 0.0  # the floor's slope (deg, positive uphill along +x), standing on it
     initial_velocity: tuple[float, float] = (0.0, 0.0)  # m/s, the base's at the start, world x, y
 
     @property
