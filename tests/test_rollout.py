@@ -266,6 +266,18 @@ def test_slopes_need_a_plane_floor() -> None:
         steps.run(STANDING[None], slopes_deg=[5.0])
 
 
+def test_initial_qvels_add_each_base_velocity_to_the_standing_state(pair) -> None:
+    world = pair.world
+    qvel = world.initial_qvels([(0.1, -0.02), (0.0, 0.0)])
+    assert qvel.shape == (2, world.model.nv)
+    np.testing.assert_array_equal(qvel[1], world.initial_qvel)
+    np.testing.assert_array_equal(qvel[0, :2], world.initial_qvel[:2] + [0.1, -0.02])
+    np.testing.assert_array_equal(qvel[0, 2:], world.initial_qvel[2:])
+    for bad in ([(0.1,)], [(np.nan, 0.0)], [0.1, 0.2], [(0.0, np.inf)]):
+        with pytest.raises(ValueError, match="base_velocities must be finite with shape"):
+            world.initial_qvels(bad)
+
+
 @pytest.mark.parametrize(
     ("arguments", "match"),
     [

@@ -272,6 +272,19 @@ class HopWorld:
             self._standing_on_slope[slope_deg] = standing_state(model)[0]
         return self._standing_on_slope[slope_deg]
 
+    def initial_qvels(self, base_velocities: Sequence[Sequence[float]]) -> np.ndarray:
+        """The standing state's ``qvel`` for each simulation, (n, nv), with that
+        simulation's horizontal base velocity ``base_velocities[b]`` (vx, vy, m/s,
+        world frame) added: how training episodes and evaluation trials start moving."""
+        velocities = np.asarray(base_velocities, dtype=np.float64)
+        if velocities.ndim != 2 or velocities.shape[1] != 2 or not np.all(np.isfinite(velocities)):
+            raise ValueError(
+                f"base_velocities must be finite with shape (n, 2), got shape {velocities.shape}"
+            )
+        qvel = np.repeat(self.initial_qvel[None], len(velocities), axis=0)
+        qvel[:, :2] += velocities
+        return qvel
+
     def controller(self, nsim: int) -> BatchController:
         return make_controller(self._controller_model, nsim, self.options.controller)
 

@@ -242,9 +242,9 @@ def _run_batch(
     rollout = BatchRollout(nsim=n, **options)
     steps = rollout.world.max_steps
     recorder = _Recorder(rollout, steps)
-    qvel = np.repeat(rollout.world.initial_qvel[None], n, axis=0)
-    for b, trial in enumerate(trials):
-        qvel[b, :2] += np.random.default_rng(trial.seed).normal(0.0, INITIAL_SPEED_STD, 2)
+    qvel = rollout.world.initial_qvels(
+        [np.random.default_rng(t.seed).normal(0.0, INITIAL_SPEED_STD, 2) for t in trials]
+    )
     result = rollout.run(
         **controller.run_arguments(n),
         commands=[t.command for t in trials],

@@ -195,6 +195,4 @@ class EpisodeRollout:
         (as melp.eval's trials add theirs); None when every episode starts at rest."""
         if all(e.initial_velocity == (0.0, 0.0) for e in episodes):
             return None
-        qvel = np.repeat(self.world.initial_qvel[None], len(episodes), axis=0)
-        qvel[:, :2] += [e.initial_velocity for e in episodes]
-        return qvel
+        return self.world.initial_qvels([e.initial_velocity for e in episodes])
