@@ -432,6 +432,35 @@ def test_bad_command_accelerations_are_refused_by_name(rate) -> None:
         controller_config({"command_acceleration": rate})
 
 
+def test_observation_speed_gains_scale_what_the_policy_sees_with_the_commanded_speed() -> None:
+    """``observation_speed_gains`` multiplies each observation by ``max(0, 1 + g |v|)``,
+    ``v`` the commanded heading velocity (the Rust tests check in place and the clamp).
+    Raibert's law acts without the policy, so the motion stays the same bit for bit and
+    the observations differ by the factors alone."""
+    from melp._core import OBSERVATION_NAMES
+
+    gains = np.zeros(len(OBSERVATION_NAMES))
+    gains[OBSERVATION_NAMES.index("roll_rate")] = 2.0
+    gains[OBSERVATION_NAMES.index("yaw_error")] = -0.5
+    logs = {}
+    for name, options in (("plain", {}), ("scheduled", {"observation_speed_gains": list(gains)})):
+        rollout = BatchRollout(nsim=1, law="raibert", max_seconds=1.0, controller=options)
+        logs[name] = rollout.run(commands=[(0.3, 0.0, 0.1)], log=True).logs
+    assert np.array_equal(logs["plain"]["qpos"], logs["scheduled"]["qpos"])
+    plain, scheduled = logs["plain"]["observation"], logs["scheduled"]["observation"]
+    assert np.abs(plain[..., OBSERVATION_NAMES.index("roll_rate")]).max() > 0.01
+    np.testing.assert_allclose(scheduled, plain * (1.0 + 0.3 * gains), rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("gains", [[0.0] * 13, [11.0] + [0.0] * 13, [float("nan")] * 14, 1.0],
+                         ids=["13 entries", "too large", "nan", "a number"])  # fmt: skip
+def test_bad_observation_speed_gains_are_refused_by_name(gains) -> None:
+    from melp.digit.controller import controller_config
+
+    with pytest.raises(ValueError, match="observation_speed_gains"):
+        controller_config({"observation_speed_gains": gains})
+
+
 def test_a_flight_foot_lift_raises_the_soles_in_flight() -> None:
     """``flight_foot_lift`` raises the flight's sole target mid-flight (the Rust
     tests check its profile): the shipped policy's soles, in MuJoCo, clear the

@@ -135,6 +135,9 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"zero_command_probability": 2.0}, "zero_command_probability must be in"),
         ({"command_acceleration": -0.1}, "command_acceleration must be in"),
         ({"command_acceleration": 1e4}, "command_acceleration must be in"),
+        ({"observation_speed_gains": [0.0] * 13}, "observation_speed_gains must be 14 numbers"),
+        ({"observation_speed_gains": [0.0, 0.0, 11.0] + [0.0] * 11}, "observation_speed_gains"),
+        ({"observation_speed_gains": "roll_rate"}, "observation_speed_gains must be a list"),
         ({"leg_kp": [1500.0, 300.0]}, "leg_kp must be three numbers"),
         ({"leg_kd": [20.0, 0.0, 8.0]}, "leg_kd must be three numbers > 0"),
         ({"leg_kp": [1500.0, float("inf"), 300.0]}, "leg_kp must be finite"),
@@ -387,8 +390,10 @@ def test_training_rollouts_score_with_the_configured_reward_weights():
 @pytest.mark.parametrize(
     "option",
     [{"hip_yaw_in_stance": "neutral"}, {"command_acceleration": 0.1},
-     {"leg_kp": [1500.0, 300.0, 300.0], "leg_kd": [20.0, 8.0, 8.0]}, {"jump_height": [0.04, 0.15]}],
-    ids=["hip_yaw_in_stance", "command_acceleration", "leg_gains", "jump_height"],
+     {"leg_kp": [1500.0, 300.0, 300.0], "leg_kd": [20.0, 8.0, 8.0]}, {"jump_height": [0.04, 0.15]},
+     {"observation_speed_gains": [0.0, 0.0, 1.5] + [0.0] * 11}],
+    ids=["hip_yaw_in_stance", "command_acceleration", "leg_gains", "jump_height",
+         "observation_speed_gains"],
 )  # fmt: skip
 def test_the_controller_options_reach_the_rollouts_and_the_run_s_policy_files(option):
     default, changed = tiny_config(), tiny_config(**option)

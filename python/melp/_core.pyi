@@ -337,6 +337,8 @@ MAX_COMMAND_ACCELERATION: float
 """Largest controller option ``command_acceleration`` (m/s²)."""
 MAX_FLIGHT_FOOT_LIFT: float
 """Largest controller option ``flight_foot_lift`` (m)."""
+MAX_OBSERVATION_SPEED_GAIN: float
+"""Largest magnitude (s/m) of an entry of the controller option ``observation_speed_gains``."""
 MAX_ANKLE_DEGREE: int
 """Highest total degree of the ankle polynomial."""
 

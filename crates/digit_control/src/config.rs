@@ -6,6 +6,7 @@ use crate::phase::TouchdownRule;
 use crate::raibert::RaibertConfig;
 use crate::reference::SlipOrigin;
 use crate::slip_tracking::SlipTrackingConfig;
+use crate::spaces::N_OBS;
 use serde::{Deserialize, Serialize};
 use slip_core::error::{finite, positive, MelpError, Result};
 
@@ -28,6 +29,10 @@ pub const MAX_COMMAND_ACCELERATION: f64 = 1e3;
 /// Largest `flight_foot_lift` (m): 0.3 m, about a third of the leg; higher
 /// would ask the leg's inverse kinematics for a crouch it cannot reach.
 pub const MAX_FLIGHT_FOOT_LIFT: f64 = 0.3;
+
+/// Largest magnitude of an `observation_speed_gains` entry (s/m): at 10 s/m
+/// an observation seen at 0.6 m/s is 7 times the one seen in place.
+pub const MAX_OBSERVATION_SPEED_GAIN: f64 = 10.0;
 
 /// `Ok(())` when `value` is finite and in `[lo, hi]`.
 pub(crate) fn within(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<()> {
@@ -144,6 +149,17 @@ pub struct ControllerConfig {
     /// baselines' speed); reports keep the user's command. 0 (the default)
     /// follows the command as given, the paper's behaviour.
     pub command_acceleration: f64,
+    /// Gain scheduling on the commanded speed (s/m, one per observation of
+    /// eq. (4), in [`OBSERVATION_NAMES`](crate::spaces::OBSERVATION_NAMES)
+    /// order): the policy sees observation `i` times
+    /// `max(0, 1 + observation_speed_gains[i] · |v|)`, `v` the heading
+    /// velocity the law follows (m/s), after the observation noise. The
+    /// policy's weights on it then grow (or shrink) with the commanded speed
+    /// and are the policy's own in place: one linear policy, a roll damping
+    /// for 0.6 m/s and another for hopping from rest on a slope. 0 (the
+    /// default, every entry): the paper's observation. Each entry in
+    /// [−[`MAX_OBSERVATION_SPEED_GAIN`], [`MAX_OBSERVATION_SPEED_GAIN`]].
+    pub observation_speed_gains: [f64; N_OBS],
     /// Toe-A/B motor PD in stance (flight: passive ankles).
     pub toe_gains: [f64; 2],
     /// Arm PD (all phases).
@@ -288,6 +304,7 @@ impl Default for ControllerConfig {
             hip_yaw_gains: [100.0, 4.0],
             hip_yaw_in_stance: HipYawInStance::Action,
             command_acceleration: 0.0,
+            observation_speed_gains: [0.0; N_OBS],
             toe_gains: [30.0, 1.0],
             arm_gains: [100.0, 5.0],
             stiffness_scale: 1e4,
@@ -385,6 +402,14 @@ impl ControllerConfig {
             0.0,
             MAX_COMMAND_ACCELERATION,
         )?;
+        for &g in &self.observation_speed_gains {
+            within(
+                "observation_speed_gains",
+                g,
+                -MAX_OBSERVATION_SPEED_GAIN,
+                MAX_OBSERVATION_SPEED_GAIN,
+            )?;
+        }
         finite("flight_reward", &[self.flight_reward])?;
         if self.stiffness_bounds[0] >= self.stiffness_bounds[1] {
             return Err(MelpError::Invalid {
@@ -427,6 +452,16 @@ mod tests {
             },
             ControllerConfig {
                 jump_height: [0.04, 1e9],
+                ..ControllerConfig::default()
+            },
+            ControllerConfig {
+                observation_speed_gains: [
+                    0.0, 0.0, 11.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                ],
+                ..ControllerConfig::default()
+            },
+            ControllerConfig {
+                observation_speed_gains: [f64::NAN; N_OBS],
                 ..ControllerConfig::default()
             },
         ] {

@@ -77,6 +77,7 @@ pub(crate) fn observe(
     ];
     sim.options
         .add_observation_noise(sim.steps, &mut observation);
+    schedule_on_speed(config, command.heading_velocity, &mut observation);
     sim.observation = observation;
     let reward = task::reward(
         config,
@@ -100,6 +101,21 @@ pub(crate) fn observe(
         reference,
         time: sim.time,
         command: sim.user_command(),
+    }
+}
+
+/// `observation` scaled by the commanded speed `heading_velocity` (m/s) as
+/// `observation_speed_gains` says; with a zero gain an entry keeps its bits.
+fn schedule_on_speed(
+    config: &ControllerConfig,
+    heading_velocity: f64,
+    observation: &mut [f64; N_OBS],
+) {
+    let speed = heading_velocity.abs();
+    for (o, &gain) in observation.iter_mut().zip(&config.observation_speed_gains) {
+        if gain != 0.0 {
+            *o *= (1.0 + gain * speed).max(0.0);
+        }
     }
 }
 
@@ -201,6 +217,51 @@ mod tests {
             .remove(0)
             .observation;
         assert_eq!((o[11], o[9]), (0.2, -0.1), "0 follows the command at once");
+    }
+
+    #[test]
+    fn observation_speed_gains_scale_each_entry_with_the_commanded_speed() {
+        let mut gains = [0.0; N_OBS];
+        (gains[2], gains[4], gains[13]) = (1.5, -0.5, 2.0);
+        let scheduled = crate::config::ControllerConfig {
+            observation_speed_gains: gains,
+            ..Default::default()
+        };
+        let (mut q, mut v) = standing();
+        set_attitude(&mut q, 0.1, 0.05, 0.0);
+        v[3] = 0.4; // a roll rate (rad/s)
+        let seen = |config: crate::config::ControllerConfig, heading_velocity: f64| {
+            let command = Command {
+                heading_velocity,
+                lateral_velocity: 0.0,
+                heading_yaw: 0.3,
+            };
+            let mut c = crate::testing::controller_with(config, 1);
+            start(&mut c, &[&q], &[&v], &[command])
+                .remove(0)
+                .observation
+        };
+        for speed in [0.4, -0.4] {
+            let plain = seen(Default::default(), speed);
+            let o = seen(scheduled.clone(), speed);
+            assert!(plain[2].abs() > 0.1 && plain[4].abs() > 0.1, "{plain:?}");
+            for i in 0..N_OBS {
+                let factor = 1.0 + gains[i] * 0.4;
+                assert!((o[i] - factor * plain[i]).abs() < TOLERANCE, "{i}: {o:?}");
+            }
+            assert_eq!(o[0], plain[0], "a zero gain keeps the bits");
+        }
+        assert_eq!(seen(scheduled.clone(), 0.0), seen(Default::default(), 0.0));
+        // A factor that would turn negative is held at 0.
+        gains[4] = -5.0;
+        let o = seen(
+            crate::config::ControllerConfig {
+                observation_speed_gains: gains,
+                ..Default::default()
+            },
+            0.4,
+        );
+        assert_eq!(o[4], 0.0);
     }
 
     #[test]

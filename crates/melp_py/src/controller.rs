@@ -360,6 +360,10 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
         core::config::MAX_COMMAND_ACCELERATION,
     )?;
     m.add("MAX_FLIGHT_FOOT_LIFT", core::config::MAX_FLIGHT_FOOT_LIFT)?;
+    m.add(
+        "MAX_OBSERVATION_SPEED_GAIN",
+        core::config::MAX_OBSERVATION_SPEED_GAIN,
+    )?;
     m.add("MIRROR_POLAR_SIGN", core::mirror::POLAR_SIGN.to_vec())?;
     m.add("MIRROR_AXIAL_SIGN", core::mirror::AXIAL_SIGN.to_vec())?;
     m.add("MIRROR_HINGE_SIGN", core::mirror::HINGE_SIGN)?;

@@ -31,7 +31,12 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-from melp._core import MAX_COMMAND_ACCELERATION, MAX_FLIGHT_FOOT_LIFT
+from melp._core import (
+    MAX_COMMAND_ACCELERATION,
+    MAX_FLIGHT_FOOT_LIFT,
+    MAX_OBSERVATION_SPEED_GAIN,
+    OBSERVATION_NAMES,
+)
 from melp.digit.controller import DEFAULT_CONFIG as DEFAULT_CONTROLLER
 from melp.digit.controller import HIP_YAW_IN_STANCE, REWARD_FORMS, controller_config
 from melp.digit.terrain import TERRAINS
@@ -43,7 +48,7 @@ MASK_NAMES = ("physical", "warm_start")
 BACKENDS = ("local", "ray")
 CONTROL_DT: float = DEFAULT_CONTROLLER["control_dt"]  # s, the control period training uses
 CONTROLLER_KEYS = ("hip_yaw_in_stance", "command_acceleration", "flight_foot_lift",
-                   "leg_kp", "leg_kd", "jump_height")  # fmt: skip
+                   "leg_kp", "leg_kd", "jump_height", "observation_speed_gains")  # fmt: skip
 """The keys that are controller options, recorded in a run's policy files when not the default."""
 
 
@@ -100,6 +105,7 @@ class TrainConfig:
     leg_kp: tuple[float, float, float]
     leg_kd: tuple[float, float, float]
     jump_height: tuple[float, float]
+    observation_speed_gains: tuple[float, ...]
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -168,6 +174,10 @@ class TrainConfig:
         for name in ("leg_kp", "leg_kd"):
             need(all(g > 0 for g in getattr(self, name)), name,
                  "three numbers > 0 (hip roll, hip pitch, knee)")  # fmt: skip
+        need(len(self.observation_speed_gains) == len(OBSERVATION_NAMES)
+             and all(abs(g) <= MAX_OBSERVATION_SPEED_GAIN for g in self.observation_speed_gains),
+             "observation_speed_gains", f"{len(OBSERVATION_NAMES)} numbers (s/m, one per "
+             f"observation) in [-{MAX_OBSERVATION_SPEED_GAIN:g}, {MAX_OBSERVATION_SPEED_GAIN:g}]")  # fmt: skip
         # the controller's own bounds, named as it names them
         controller_config({"jump_height": list(self.jump_height)})
         for name in ("initial_policy", "model_path"):
@@ -257,6 +267,10 @@ def _checked_type(name: str, annotation: str, value: Any) -> Any:
     if annotation in _FLOAT_TUPLES:
         if not isinstance(value, (list, tuple)) or len(value) != annotation.count("float"):
             raise ValueError(f"{name} must be {_FLOAT_TUPLES[annotation]}, got {value!r}")
+        return tuple(_checked_type(name, "float", v) for v in value)
+    if annotation == "tuple[float, ...]":
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"{name} must be a list of numbers, got {value!r}")
         return tuple(_checked_type(name, "float", v) for v in value)
     raise TypeError(f"no check for {annotation}")  # pragma: no cover
 
