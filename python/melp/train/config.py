@@ -174,10 +174,10 @@ class TrainConfig:
         for name in ("leg_kp", "leg_kd"):
             need(all(g > 0 for g in getattr(self, name)), name,
                  "three numbers > 0 (hip roll, hip pitch, knee)")  # fmt: skip
-        need(len(self.observation_speed_gains) == len(OBSERVATION_NAMES)
-             and all(abs(g) <= MAX_OBSERVATION_SPEED_GAIN for g in self.observation_speed_gains),
+        gains, bound = self.observation_speed_gains, MAX_OBSERVATION_SPEED_GAIN
+        need(len(gains) == len(OBSERVATION_NAMES) and all(abs(g) <= bound for g in gains),
              "observation_speed_gains", f"{len(OBSERVATION_NAMES)} numbers (s/m, one per "
-             f"observation) in [-{MAX_OBSERVATION_SPEED_GAIN:g}, {MAX_OBSERVATION_SPEED_GAIN:g}]")  # fmt: skip
+             f"observation) in [-{bound:g}, {bound:g}]")  # fmt: skip
         # the controller's own bounds, named as it names them
         controller_config({"jump_height": list(self.jump_height)})
         for name in ("initial_policy", "model_path"):
