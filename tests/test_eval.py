@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -146,14 +147,67 @@ def test_actuation_delay_holds_the_controls_back():
     assert not np.array_equal(applied[0.002][3:6], applied[0.0][3:6])
 
 
-def test_a_tiny_evaluation_yields_every_metric_and_a_table():
-    metrics = evaluate(resolve_controller("initial"), TINY, progress=lambda _: None)
+@pytest.fixture(scope="module")
+def tiny_initial() -> dict:
+    """The warm start's whole evaluation under TINY."""
+    return evaluate(resolve_controller("initial"), TINY, progress=lambda _: None)
+
+
+def test_a_tiny_evaluation_yields_every_metric_and_a_table(tiny_initial):
+    metrics = tiny_initial
     assert set(metrics) == set(METRIC_KEYS)
     assert 0.0 < metrics["hop_period_s"] < 1.0, metrics
     assert metrics["push_forward_40N_s"] <= TINY.seconds
     table = markdown_table({"initial": metrics})
     assert "| max incline (deg) |" in table and "Soni et al." in table
     json.dumps(metrics)
+
+
+@pytest.mark.parametrize(
+    "subset",
+    [["max_decline_deg"], ["max_pitch_deg", "drift_in_place_mps", "peak_motor_power_w"],
+     ["push_lateral_30N_s", "turn_tracking_rms_rad", "lateral_tracking_rms_mps",
+      "transfer_mass_1.1_perpetual", "max_velocity_mps"]],
+    ids=["a terrain sweep", "slow and in place", "one of each"],
+)  # fmt: skip
+def test_a_subset_of_metrics_gives_the_whole_evaluation_s_values_from_fewer_trials(
+    subset, tiny_initial, monkeypatch
+):
+    import melp.eval.metrics as metrics_module
+
+    ran = []
+
+    def counted(controller, trials, **kwargs):
+        ran.extend(trials)
+        return run_trials(controller, trials, **kwargs)
+
+    run_trials = metrics_module.run_trials
+    monkeypatch.setattr(metrics_module, "run_trials", counted)
+    metrics = evaluate(resolve_controller("initial"), TINY, progress=lambda _: None,
+                       metrics=list(reversed(subset)))  # fmt: skip
+    assert list(metrics) == [k for k in METRIC_KEYS if k in subset]  # in METRIC_KEYS order
+    assert metrics == {k: tiny_initial[k] for k in subset}
+    if subset == ["max_decline_deg"]:
+        assert {dict(t.world)["slope_deg"] for t in ran} == {-1.0}  # the sweep's trials only
+    table = markdown_table({"initial": metrics})
+    assert ("max torso pitch" in table) == ("max_pitch_deg" in subset)
+    assert "max incline" not in table
+
+
+@pytest.mark.parametrize(
+    ("metrics", "needle"),
+    [(["max_speed"], "unknown metric(s) ['max_speed']"), ([], "names no metric"),
+     (["max_pitch_deg", "max_pitch_deg"], "names a metric twice"),
+     ("max_pitch_deg", "must be a list of metric names")],
+)  # fmt: skip
+def test_bad_metric_selections_are_refused_by_name(metrics, needle):
+    with pytest.raises(ValueError, match=re.escape(needle)):
+        evaluate(resolve_controller("initial"), TINY, metrics=metrics)
+
+
+def test_bad_metrics_flags_are_one_line_errors(capsys, tmp_path):
+    _bad(["--metrics", "max_pitch_deg,max_speed"], capsys, tmp_path, "unknown metric(s)")
+    _bad(["--metrics", " , "], capsys, tmp_path, "names no metric")
 
 
 def test_a_turn_that_falls_is_not_tracked(tmp_path):

@@ -2,6 +2,7 @@
 
     python -m melp.eval --controllers initial,raibert,slip --out results/
     python -m melp.eval --controllers my_policy.json --quick --json
+    python -m melp.eval --controllers trained --metrics max_decline_deg,max_velocity_mps
     python -m melp.eval --backend ray --address HEAD:6379   # trials on a Ray cluster
 
 Prints the Markdown table (or, with ``--json``, ``{controller: {metric: value}}``)
@@ -22,7 +23,7 @@ from melp.hopping import HopOptions, HopWorld
 
 from .cli import OneLineParser, user_error
 from .controllers import resolve_controller
-from .metrics import EvalConfig, evaluate
+from .metrics import METRIC_KEYS, EvalConfig, evaluate, selected_metrics
 from .table import markdown_table
 
 
@@ -39,6 +40,9 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="10 s trials, 1 seed, shorter sweeps (<= 5 min per controller)",
     )
+    p.add_argument("--metrics", default=None,
+                   help="comma-separated metric keys (melp.eval.METRIC_KEYS) to measure, from "
+                        "only the trials they need; default: every metric")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print {controller: {metric: value}}")
     p.add_argument("--out", type=Path, default=None, help="directory for table.md, results.json")
     p.add_argument(
@@ -71,6 +75,9 @@ def main(argv: list[str] | None = None) -> int:
         if len(set(names)) != len(names):
             raise ValueError(f"--controllers names a controller twice: {args.controllers!r}")
         controllers = [resolve_controller(n) for n in names]
+        metrics = None
+        if args.metrics is not None:
+            metrics = selected_metrics([k.strip() for k in args.metrics.split(",") if k.strip()])
         overrides = {}
         if args.seeds is not None:
             overrides["seeds"] = args.seeds
@@ -103,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
             start, cpu = time.perf_counter(), time.process_time()
             print(f"[eval {controller.name}] {controller.source}: {config}", file=sys.stderr)
             results[controller.name] = evaluate(controller, config, base_options,
-                                                progress=_stderr, pool=pool)  # fmt: skip
+                                                progress=_stderr, pool=pool,
+                                                metrics=metrics)  # fmt: skip
             print(f"[eval {controller.name}] done in {time.perf_counter() - start:.0f} s "
                   f"({time.process_time() - cpu:.0f} s CPU)", file=sys.stderr)  # fmt: skip
     except ValueError as error:  # a ClusterError: the actors kept dying
@@ -116,7 +124,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "table.md").write_text(table)
-        record = {"controllers": results, "config": _config_record(config, base_options, names)}
+        record = {"controllers": results,
+                  "config": _config_record(config, base_options, names, metrics)}  # fmt: skip
         (args.out / "results.json").write_text(json.dumps(record, indent=2) + "\n")
     return 0
 
@@ -125,7 +134,8 @@ def _stderr(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def _config_record(config: EvalConfig, base_options: dict, names: list[str]) -> dict:
+def _config_record(config: EvalConfig, base_options: dict, names: list[str],
+                   metrics: list[str] | None) -> dict:  # fmt: skip
     """What produced the figures: the options, the command, melp's and MuJoCo's versions
     (long trials are chaotic in the simulator's arithmetic, so MuJoCo's version matters)."""
     import dataclasses
@@ -135,6 +145,7 @@ def _config_record(config: EvalConfig, base_options: dict, names: list[str]) -> 
     from melp.version import code_version
 
     return {"eval": dataclasses.asdict(config), "world": base_options, "controllers": names,
+            "metrics": metrics or list(METRIC_KEYS),
             "command": "python -m melp.eval " + " ".join(sys.argv[1:]),
             "code_version": code_version(), "mujoco_version": mujoco.__version__}  # fmt: skip
 

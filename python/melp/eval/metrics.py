@@ -244,10 +244,15 @@ def evaluate(
     base_options: dict[str, Any] | None = None,
     progress: Callable[[str], None] | None = None,
     pool: WorkerPool | None = None,
+    metrics: Sequence[str] | None = None,
 ) -> dict[str, Any]:
-    """Every metric of ``controller`` (JSON-ready; see docs/evaluation.md); with
-    ``pool`` the trials run on its Ray actors (:func:`melp.eval.trials.run_trials`)."""
+    """The metrics of ``controller`` (JSON-ready; see docs/evaluation.md): every one, or
+    only those named in ``metrics`` (keys of :data:`METRIC_KEYS`), from only the trials
+    they need, with the values the whole evaluation gives them. With ``pool`` the trials
+    run on its Ray actors (:func:`melp.eval.trials.run_trials`)."""
     config = config or EvalConfig()
+    keys = selected_metrics(metrics)
+    need = {METRIC_TRIALS[k] for k in keys}
     seeds = range(config.seeds)
     kwargs = dict(seconds=config.seconds, base_options=base_options, label=controller.name,
                   pool=pool)  # fmt: skip
@@ -257,47 +262,147 @@ def evaluate(
     def trial(command=(0.0, 0.0, 0.0), world=None, schedule="constant", seed=0) -> Trial:
         return Trial.make(command, world, schedule, seed)
 
+    slow = [v for v in config.velocities if v <= config.pitch_velocity_max + 1e-9]
+    headings = [v for v in config.velocities
+                if "heading" in need or ("slow" in need and v in slow)
+                or ("in_place" in need and v == 0.0)]  # fmt: skip
+    laterals = sorted({*config.laterals, LATERAL_TRACKING_COMMAND}) if "lateral" in need else []
     plan: dict[tuple, Trial] = {}
     for s in seeds:
-        for v in config.velocities:
+        for v in headings:
             plan["heading", v, s] = trial((v, 0.0, 0.0), seed=s)
-        for v in config.laterals:
+        for v in laterals:
             for sign in (1.0, -1.0):
                 plan["lateral", sign * v, s] = trial((0.0, sign * v, 0.0), seed=s)
-        plan["yaw", s] = trial(schedule=YAW_SCHEDULE, seed=s)
-        plan["turn", s] = trial((TURN_COMMAND, 0.0, 0.0), schedule=TURN_SCHEDULE, seed=s)
-        for name, force in PUSHES.items():
-            plan[name, s] = trial(world={"push_force": force}, seed=s)
-        for name, world in TRANSFERS.items():
-            plan["transfer", name, s] = trial(world=world, schedule=TRACKING_SCHEDULE, seed=s)
-    if not any(v == LATERAL_TRACKING_COMMAND for v in config.laterals):
-        for s in seeds:
-            for sign in (1.0, -1.0):
-                v = sign * LATERAL_TRACKING_COMMAND
-                plan["lateral", v, s] = trial((0.0, v, 0.0), seed=s)
-    keys = list(plan)
-    records = dict(zip(keys, run_trials(controller, [plan[k] for k in keys], **kwargs),
-                       strict=True))  # fmt: skip
+        if "yaw" in need:
+            plan["yaw", s] = trial(schedule=YAW_SCHEDULE, seed=s)
+        if "turn" in need:
+            plan["turn", s] = trial((TURN_COMMAND, 0.0, 0.0), schedule=TURN_SCHEDULE, seed=s)
+        if "push" in need:
+            for name, force in PUSHES.items():
+                plan[name, s] = trial(world={"push_force": force}, seed=s)
+        if "transfer" in need:
+            for name, world in TRANSFERS.items():
+                plan["transfer", name, s] = trial(world=world, schedule=TRACKING_SCHEDULE, seed=s)
+    plan_keys = list(plan)
+    records = dict(zip(plan_keys, run_trials(controller, [plan[k] for k in plan_keys], **kwargs),
+                       strict=True)) if plan else {}  # fmt: skip
 
     m: dict[str, Any] = {}
     per_seed = lambda fn: [fn(s) for s in seeds]  # noqa: E731
 
-    # Heading velocity sweep.
-    passed = [
-        v
-        for v in config.velocities
-        if majority(per_seed(lambda s, v=v: tracks(records["heading", v, s], config, 0)))
-    ]
-    m["max_velocity_mps"] = max(passed) if passed else None
-    m["velocities_passed_mps"] = passed
+    if "heading" in need:  # the heading velocity sweep
+        passed = [
+            v
+            for v in config.velocities
+            if majority(per_seed(lambda s, v=v: tracks(records["heading", v, s], config, 0)))
+        ]
+        m["max_velocity_mps"] = max(passed) if passed else None
+        m["velocities_passed_mps"] = passed
 
-    # Pushes during every stance at 0 m/s.
-    for name in PUSHES:
-        m[f"{name}_s"] = median(per_seed(lambda s, n=name: records[n, s].duration))
-        m[f"{name}_perpetual"] = majority(per_seed(lambda s, n=name: not records[n, s].fell))
+    if "push" in need:  # pushes during every stance at 0 m/s
+        for name in PUSHES:
+            m[f"{name}_s"] = median(per_seed(lambda s, n=name: records[n, s].duration))
+            m[f"{name}_perpetual"] = majority(per_seed(lambda s, n=name: not records[n, s].fell))
 
-    # Attitude, ranges and peaks over the heading sweep up to 0.2 m/s.
-    slow = [v for v in config.velocities if v <= config.pitch_velocity_max + 1e-9]
+    if "slow" in need:  # attitude, ranges and peaks over the heading sweep up to 0.2 m/s
+        _slow_metrics(m, records, config, slow, seeds)
+
+    if "in_place" in need:  # hopping in place: drift, hop height and period
+        in_place = [records["heading", 0.0, s] for s in seeds] if 0.0 in headings else []
+        drift = [window_velocity(r, config) for r in in_place]
+        m["drift_in_place_mps"] = median([None if d is None else float(np.hypot(*d))
+                                          for d in drift])  # fmt: skip
+        in_place_hops = [hops(r, config) for r in in_place]
+        m["hop_height_m"] = median([float(np.median(h.clearance)) if h.clearance.size else None
+                                    for h in in_place_hops])  # fmt: skip
+        m["hop_period_s"] = median([float(np.median(h.period)) if h.period.size else None
+                                    for h in in_place_hops])  # fmt: skip
+
+    if "lateral" in need:  # the lateral sweep (both signs must pass) and tracking
+
+        def both_signs_track(v: float) -> bool:
+            return all(majority(per_seed(lambda s, g=g: tracks(records["lateral", g * v, s],
+                                                              config, 1)))
+                       for g in (1.0, -1.0))  # fmt: skip
+
+        lateral = [v for v in config.laterals if both_signs_track(v)]
+        m["max_lateral_mps"] = max(lateral) if lateral else None
+
+        def lateral_rms(s: int) -> float | None:
+            errors = []
+            for sign in (1.0, -1.0):
+                h = hops(records["lateral", sign * LATERAL_TRACKING_COMMAND, s], config)
+                errors.append(h.velocity[:, 1] - h.command[:, 1])
+            return _rms(np.concatenate(errors))
+
+        m["lateral_tracking_rms_mps"] = median(per_seed(lateral_rms))
+
+    def heading_rms(s: int, name: str = "nominal") -> float | None:
+        h = hops(records["transfer", name, s], config)
+        return _rms(h.velocity[:, 0] - h.command[:, 0])
+
+    def yaw_rms(s: int, trial: str = "yaw") -> float | None:
+        r = records[trial, s]
+        valid = valid_slice(r, config)
+        return _rms(_wrap(r.command[valid, 2] - r.attitude[valid, 2]))
+
+    if "yaw" in need:
+        m["yaw_tracking_rms_rad"] = median(per_seed(yaw_rms))
+    if "turn" in need:  # the turn must be hopped through: a fall has not tracked it
+        turned = [not records["turn", s].fell for s in seeds]
+        m["turn_tracking_rms_rad"] = (
+            median([yaw_rms(s, "turn") for s, ok in zip(seeds, turned, strict=True) if ok])
+            if majority(turned) else None
+        )  # fmt: skip
+
+    if "transfer" in need:  # transfer rows: survival and heading tracking on the ramp
+        m["heading_tracking_rms_mps"] = median(per_seed(heading_rms))
+        for name in TRANSFERS:
+            runs = [records["transfer", name, s] for s in seeds]
+            m[f"transfer_{name}_survival_s"] = median([r.duration for r in runs])
+            m[f"transfer_{name}_perpetual"] = majority([not r.fell for r in runs])
+            m[f"transfer_{name}_heading_rms_mps"] = median(
+                per_seed(lambda s, n=name: heading_rms(s, n))
+            )
+
+    # Terrain sweeps, one world per level, stopping at the first failure.
+    def sweep(levels: Sequence[float], world: Callable[[float], dict], command: tuple,
+              passes: Callable[[TrialRecord], bool]) -> float | None:  # fmt: skip
+        best = None
+        for level in levels:
+            batch = [trial(command, world(level), seed=s) for s in seeds]
+            if not majority([passes(r) for r in run_trials(controller, batch, **kwargs)]):
+                break
+            best = level
+        return best
+
+    slopes = range(1, config.max_slope_deg + 1)
+    for key, sign in (("max_incline_deg", 1.0), ("max_decline_deg", -1.0)):
+        if key in need:
+            m[key] = sweep(
+                slopes,
+                lambda d, sign=sign: {"terrain": "slope", "slope_deg": sign * float(d)},
+                (0.0, 0.0, 0.0),
+                lambda r: hopped_perpetually(r, config),
+            )
+    if "max_step_height_m" in need:
+        first_step_edge = STEP_START + STEP_DEPTH
+
+        def climbs(r: TrialRecord) -> bool:
+            return hopped_perpetually(r, config) and r.position[:, 0].max() > first_step_edge
+
+        heights = [round(0.01 * i, 2) for i in range(1, config.max_step_cm + 1)]
+        m["max_step_height_m"] = sweep(heights, lambda h: {"terrain": "steps", "step_height": h},
+                                       (STEP_COMMAND, 0.0, 0.0), climbs)  # fmt: skip
+    return _round({k: m[k] for k in keys})
+
+
+def _slow_metrics(m: dict[str, Any], records: dict[tuple, TrialRecord], config: EvalConfig,
+                  slow: Sequence[float], seeds: range) -> None:  # fmt: skip
+    """The torso's attitude (peak pitch, ranges) and the peak joint speeds and motor
+    powers over the heading trials at ``slow`` velocities, into ``m``."""
+    per_seed = lambda fn: [fn(s) for s in seeds]  # noqa: E731
 
     def attitude(s: int) -> np.ndarray | None:
         rows = []
@@ -332,92 +437,22 @@ def evaluate(
         m[key] = {joint: median([None if p is None else p[j] for p in values])
                   for j, joint in enumerate(LEG_MOTOR_ORDER)}  # fmt: skip
 
-    # Hopping in place: drift, hop height and period.
-    in_place = [records["heading", 0.0, s] for s in seeds] if 0.0 in config.velocities else []
-    drift = [window_velocity(r, config) for r in in_place]
-    m["drift_in_place_mps"] = median([None if d is None else float(np.hypot(*d)) for d in drift])
-    in_place_hops = [hops(r, config) for r in in_place]
-    m["hop_height_m"] = median([float(np.median(h.clearance)) if h.clearance.size else None
-                                for h in in_place_hops])  # fmt: skip
-    m["hop_period_s"] = median([float(np.median(h.period)) if h.period.size else None
-                                for h in in_place_hops])  # fmt: skip
 
-    # Lateral sweep (both signs must pass) and tracking.
-    lateral = [v for v in config.laterals
-               if all(majority(per_seed(lambda s, v=v, g=g: tracks(records["lateral", g * v, s],
-                                                                  config, 1)))
-                      for g in (1.0, -1.0))]  # fmt: skip
-    m["max_lateral_mps"] = max(lateral) if lateral else None
-
-    def lateral_rms(s: int) -> float | None:
-        errors = []
-        for sign in (1.0, -1.0):
-            h = hops(records["lateral", sign * LATERAL_TRACKING_COMMAND, s], config)
-            errors.append(h.velocity[:, 1] - h.command[:, 1])
-        return _rms(np.concatenate(errors))
-
-    def heading_rms(s: int, name: str = "nominal") -> float | None:
-        h = hops(records["transfer", name, s], config)
-        return _rms(h.velocity[:, 0] - h.command[:, 0])
-
-    def yaw_rms(s: int, trial: str = "yaw") -> float | None:
-        r = records[trial, s]
-        valid = valid_slice(r, config)
-        return _rms(_wrap(r.command[valid, 2] - r.attitude[valid, 2]))
-
-    m["heading_tracking_rms_mps"] = median(per_seed(heading_rms))
-    m["lateral_tracking_rms_mps"] = median(per_seed(lateral_rms))
-    m["yaw_tracking_rms_rad"] = median(per_seed(yaw_rms))
-    # The turn must be hopped through: a trial that falls has not tracked it.
-    turned = [not records["turn", s].fell for s in seeds]
-    m["turn_tracking_rms_rad"] = (
-        median([yaw_rms(s, "turn") for s, ok in zip(seeds, turned, strict=True) if ok])
-        if majority(turned) else None
-    )  # fmt: skip
-
-    # Transfer rows: survival and heading tracking on the velocity ramp.
-    for name in TRANSFERS:
-        runs = [records["transfer", name, s] for s in seeds]
-        m[f"transfer_{name}_survival_s"] = median([r.duration for r in runs])
-        m[f"transfer_{name}_perpetual"] = majority([not r.fell for r in runs])
-        m[f"transfer_{name}_heading_rms_mps"] = median(
-            per_seed(lambda s, n=name: heading_rms(s, n))
-        )
-
-    # Terrain sweeps, one world per level, stopping at the first failure.
-    def sweep(levels: Sequence[float], world: Callable[[float], dict], command: tuple,
-              passes: Callable[[TrialRecord], bool]) -> float | None:  # fmt: skip
-        best = None
-        for level in levels:
-            batch = [trial(command, world(level), seed=s) for s in seeds]
-            if not majority([passes(r) for r in run_trials(controller, batch, **kwargs)]):
-                break
-            best = level
-        return best
-
-    slopes = range(1, config.max_slope_deg + 1)
-    m["max_incline_deg"] = sweep(
-        slopes,
-        lambda d: {"terrain": "slope", "slope_deg": float(d)},
-        (0.0, 0.0, 0.0),
-        lambda r: hopped_perpetually(r, config),
-    )
-    m["max_decline_deg"] = sweep(
-        slopes,
-        lambda d: {"terrain": "slope", "slope_deg": -float(d)},
-        (0.0, 0.0, 0.0),
-        lambda r: hopped_perpetually(r, config),
-    )
-    first_step_edge = STEP_START + STEP_DEPTH
-
-    def climbs(r: TrialRecord) -> bool:
-        return hopped_perpetually(r, config) and r.position[:, 0].max() > first_step_edge
-
-    heights = [round(0.01 * i, 2) for i in range(1, config.max_step_cm + 1)]
-    m["max_step_height_m"] = sweep(
-        heights, lambda h: {"terrain": "steps", "step_height": h}, (STEP_COMMAND, 0.0, 0.0), climbs
-    )
-    return _round(m)
+def selected_metrics(metrics: Sequence[str] | None) -> list[str]:
+    """The keys of ``metrics`` in :data:`METRIC_KEYS` order (all of them for None); an
+    unknown, repeated or missing name is a ValueError naming it."""
+    if metrics is None:
+        return list(METRIC_KEYS)
+    if isinstance(metrics, str) or not all(isinstance(k, str) for k in metrics):
+        raise ValueError(f"metrics must be a list of metric names, got {metrics!r:.80}")
+    unknown = [k for k in metrics if k not in METRIC_TRIALS]
+    if unknown:
+        raise ValueError(f"unknown metric(s) {unknown}; known: {', '.join(METRIC_KEYS)}")
+    if not metrics:
+        raise ValueError("metrics names no metric")
+    if len(set(metrics)) != len(metrics):
+        raise ValueError(f"metrics names a metric twice: {list(metrics)}")
+    return [k for k in METRIC_KEYS if k in metrics]
 
 
 METRIC_KEYS = (
@@ -432,3 +467,20 @@ METRIC_KEYS = (
                                                        "heading_rms_mps")),
 )  # fmt: skip
 """Every key :func:`evaluate` returns."""
+METRIC_TRIALS: dict[str, str] = {
+    "max_velocity_mps": "heading", "velocities_passed_mps": "heading",
+    **dict.fromkeys(("push_forward_40N_s", "push_forward_40N_perpetual", "push_lateral_30N_s",
+                     "push_lateral_30N_perpetual"), "push"),
+    **dict.fromkeys(("max_pitch_deg", "roll_range_deg", "pitch_range_deg", "yaw_range_deg",
+                     "peak_joint_speed_rad_s", "peak_motor_power_w"), "slow"),
+    **dict.fromkeys(("drift_in_place_mps", "hop_height_m", "hop_period_s"), "in_place"),
+    "max_lateral_mps": "lateral", "lateral_tracking_rms_mps": "lateral",
+    "yaw_tracking_rms_rad": "yaw", "turn_tracking_rms_rad": "turn",
+    "heading_tracking_rms_mps": "transfer",
+    **{k: "transfer" for k in METRIC_KEYS if k.startswith("transfer_")},
+    **{k: k for k in ("max_incline_deg", "max_decline_deg", "max_step_height_m")},
+}  # fmt: skip
+"""The trials each metric is measured from: ``heading`` the whole heading sweep,
+``slow`` its commands up to ``pitch_velocity_max``, ``in_place`` its 0 m/s, and the
+lateral sweep, the yaw and turn schedules, the pushes, the transfer rows and each
+terrain sweep."""

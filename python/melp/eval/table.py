@@ -90,7 +90,8 @@ def format_value(value: Any, perpetual: bool | None = None) -> str:
 
 
 def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
-    """One row per metric; per controller, our value and the paper's."""
+    """One row per metric that a controller has (all of them from a whole evaluation);
+    per controller, our value and the paper's."""
     header = ["metric"]
     for name in results:
         column = PAPER_COLUMN.get(name, "trained")
@@ -101,6 +102,8 @@ def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
         lines.append("| " + " | ".join([label, *cells]) + " |")
 
     for key, label in ROWS:
+        if not any(key in metrics for metrics in results.values()):
+            continue
         cells = []
         for name, metrics in results.items():
             paper = PAPER[PAPER_COLUMN.get(name, "trained")].get(key)
