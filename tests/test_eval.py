@@ -40,7 +40,13 @@ def policy_files(tmp_path: Path) -> dict[str, Path]:
     corrupt.write_text('{"format": "melp-sparse-linear-policy", "weights": [[1, 2')
     wrong = tmp_path / "wrong_shape.json"
     SparseLinearPolicy(np.zeros((3, 5)), np.ones((3, 5), bool)).save(wrong)
-    return {"corrupt": corrupt, "wrong": wrong, "missing": tmp_path / "missing.json"}
+    options = tmp_path / "bad_options.json"
+    policy = SparseLinearPolicy.load(DIGIT_WARM_START)
+    policy.set_controller_options({**policy.controller_options,
+                                   "observation_speed_gains": [0.0] * 13})  # fmt: skip
+    policy.save(options)
+    return {"corrupt": corrupt, "wrong": wrong, "options": options,
+            "missing": tmp_path / "missing.json"}  # fmt: skip
 
 
 def test_unknown_controller_is_a_one_line_error(capsys, tmp_path):
@@ -50,10 +56,12 @@ def test_unknown_controller_is_a_one_line_error(capsys, tmp_path):
 @pytest.mark.parametrize(
     ("which", "needle"),
     [("missing", "does not exist"), ("corrupt", "is not a policy file"),
-     ("wrong", "has shape (3, 5), expected (14, 14)")],
+     ("wrong", "has shape (3, 5), expected (14, 14)"),
+     ("options", "records a bad controller option: controller.observation_speed_gains")],
 )  # fmt: skip
 def test_bad_policy_files_are_one_line_errors(which, needle, policy_files, capsys, tmp_path):
-    _bad(["--controllers", str(policy_files[which])], capsys, tmp_path, needle)
+    """Refused before any controller's trials run (``initial`` comes first)."""
+    _bad(["--controllers", f"initial,{policy_files[which]}"], capsys, tmp_path, needle)
 
 
 def test_bad_seeds_and_unknown_flags_are_one_line_errors(capsys, tmp_path):
@@ -192,13 +200,24 @@ def test_a_subset_of_metrics_gives_the_whole_evaluation_s_values_from_fewer_tria
     table = markdown_table({"initial": metrics})
     assert ("max torso pitch" in table) == ("max_pitch_deg" in subset)
     assert "max incline" not in table
+    assert ("transfer mass_1.1:" in table) == ("transfer_mass_1.1_perpetual" in subset)
+
+
+def test_the_table_shows_a_push_or_transfer_row_from_any_of_its_keys():
+    table = markdown_table({"x": {"transfer_mass_1.1_perpetual": True,
+                                  "push_lateral_30N_perpetual": False,
+                                  "transfer_delay_2ms_heading_rms_mps": 0.05}})  # fmt: skip
+    assert "| transfer mass_1.1: survival (s) / heading RMS (m/s) | perpetual / — | — |" in table
+    assert "| transfer delay_2ms: survival (s) / heading RMS (m/s) | — / 0.05 | — |" in table
+    assert "| time to fall, 30 N sideways push each stance (s) | not perpetual | 14 |" in table
+    assert "40 N forward push" not in table and "transfer nominal" not in table
 
 
 @pytest.mark.parametrize(
     ("metrics", "needle"),
     [(["max_speed"], "unknown metric(s) ['max_speed']"), ([], "names no metric"),
      (["max_pitch_deg", "max_pitch_deg"], "names a metric twice"),
-     ("max_pitch_deg", "must be a list of metric names")],
+     ("max_pitch_deg", "must be a list of metric names"), (5, "must be a list of metric names")],
 )  # fmt: skip
 def test_bad_metric_selections_are_refused_by_name(metrics, needle):
     with pytest.raises(ValueError, match=re.escape(needle)):

@@ -452,12 +452,16 @@ def test_observation_speed_gains_scale_what_the_policy_sees_with_the_commanded_s
     np.testing.assert_allclose(scheduled, plain * (1.0 + 0.3 * gains), rtol=1e-12, atol=1e-15)
 
 
-@pytest.mark.parametrize("gains", [[0.0] * 13, [11.0] + [0.0] * 13, [float("nan")] * 14, 1.0],
-                         ids=["13 entries", "too large", "nan", "a number"])  # fmt: skip
-def test_bad_observation_speed_gains_are_refused_by_name(gains) -> None:
+@pytest.mark.parametrize(
+    ("gains", "needle"),
+    [([0.0] * 13, "sequence of 14"), ([0.0, 11.0] + [0.0] * 12, "the gain on pitch must be"),
+     ([float("nan")] * 14, "the gain on roll must be"), (1.0, "must be a sequence")],
+    ids=["13 entries", "too large", "nan", "a number"],
+)  # fmt: skip
+def test_bad_observation_speed_gains_are_refused_by_name(gains, needle) -> None:
     from melp.digit.controller import controller_config
 
-    with pytest.raises(ValueError, match="observation_speed_gains"):
+    with pytest.raises(ValueError, match=f"observation_speed_gains.*{needle}"):
         controller_config({"observation_speed_gains": gains})
 
 

@@ -49,7 +49,7 @@ with the run's command, configuration, code version, learning curve and
 resumable checkpoint) with the controller option ``observation_speed_gains``
 set by hand (``roll_rate`` 1.33, ``nominal_foot_x`` −0.25, ``yaw_error`` −0.25,
 ``ydot_error`` 1.0 s/m: the policy sees those observations × ``1 + g |v|``, v
-the commanded heading speed, so in place it is iteration 10 bit for bit, and at
+the heading speed of the command it follows, so in place it is iteration 10 bit for bit, and at
 0.6 m/s its roll damping is × 1.8; kept as
 ``training/probes/stage9-it10-observation-speed-gains.json``, the same bytes;
 ``training/README.md``, "Gains that grow with the speed"). Stage 9 trained, with the velocity-gated

@@ -6,7 +6,7 @@ use crate::phase::TouchdownRule;
 use crate::raibert::RaibertConfig;
 use crate::reference::SlipOrigin;
 use crate::slip_tracking::SlipTrackingConfig;
-use crate::spaces::N_OBS;
+use crate::spaces::{N_OBS, OBSERVATION_NAMES};
 use serde::{Deserialize, Serialize};
 use slip_core::error::{finite, positive, MelpError, Result};
 
@@ -402,13 +402,16 @@ impl ControllerConfig {
             0.0,
             MAX_COMMAND_ACCELERATION,
         )?;
-        for &g in &self.observation_speed_gains {
-            within(
-                "observation_speed_gains",
-                g,
-                -MAX_OBSERVATION_SPEED_GAIN,
-                MAX_OBSERVATION_SPEED_GAIN,
-            )?;
+        let bound = MAX_OBSERVATION_SPEED_GAIN;
+        for (&gain, observation) in self.observation_speed_gains.iter().zip(OBSERVATION_NAMES) {
+            if !(gain.is_finite() && gain.abs() <= bound) {
+                return Err(MelpError::Invalid {
+                    name: "observation_speed_gains",
+                    message: format!(
+                        "the gain on {observation} must be finite and in [-{bound}, {bound}] s/m, got {gain}"
+                    ),
+                });
+            }
         }
         finite("flight_reward", &[self.flight_reward])?;
         if self.stiffness_bounds[0] >= self.stiffness_bounds[1] {

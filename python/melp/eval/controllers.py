@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 import melp.policy
+from melp.digit.controller import controller_config
 from melp.policy import DIGIT_WARM_START, SparseLinearPolicy
 
 BASELINES = ("raibert", "slip")
@@ -95,6 +96,12 @@ def load_policy(path: str | Path, name: str | None = None) -> SparseLinearPolicy
             f"controller {label!r}: the policy in {str(path)!r} has shape "
             f"{tuple(policy.shape)}, expected {POLICY_SHAPE}"
         )
+    try:
+        controller_config(policy.controller_options)
+    except ValueError as error:
+        raise ValueError(
+            f"controller {label!r}: {str(path)!r} records a bad controller option: {error}"
+        ) from None
     return policy
 
 

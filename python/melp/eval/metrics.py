@@ -443,7 +443,8 @@ def selected_metrics(metrics: Sequence[str] | None) -> list[str]:
     unknown, repeated or missing name is a ValueError naming it."""
     if metrics is None:
         return list(METRIC_KEYS)
-    if isinstance(metrics, str) or not all(isinstance(k, str) for k in metrics):
+    if isinstance(metrics, str) or not isinstance(metrics, Sequence) \
+            or not all(isinstance(k, str) for k in metrics):  # fmt: skip
         raise ValueError(f"metrics must be a list of metric names, got {metrics!r:.80}")
     unknown = [k for k in metrics if k not in METRIC_TRIALS]
     if unknown:

@@ -65,6 +65,8 @@ ROWS: tuple[tuple[str, str], ...] = (
     ("peak_motor_power_w", "peak motor power, 0–0.2 m/s (W)"),
 )
 TRANSFER_ROW = "transfer {name}: survival (s) / heading RMS (m/s)"
+TRANSFER_KEYS = ("_survival_s", "_perpetual", "_heading_rms_mps")
+"""The endings of a transfer row's keys (``transfer_<name><ending>``)."""
 
 
 def format_value(value: Any, perpetual: bool | None = None) -> str:
@@ -89,6 +91,15 @@ def format_value(value: Any, perpetual: bool | None = None) -> str:
     return str(value)
 
 
+def survival_value(metrics: Mapping[str, Any], key: str, perpetual_key: str | None) -> str:
+    """A survival cell: "perpetual" when ``perpetual_key`` says so, "not perpetual" when
+    it alone was measured and says not, else the seconds of ``key``."""
+    perpetual = None if perpetual_key is None else metrics.get(perpetual_key)
+    if perpetual is False and metrics.get(key) is None:
+        return "not perpetual"
+    return format_value(metrics.get(key), perpetual)
+
+
 def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
     """One row per metric that a controller has (all of them from a whole evaluation);
     per controller, our value and the paper's."""
@@ -102,24 +113,23 @@ def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
         lines.append("| " + " | ".join([label, *cells]) + " |")
 
     for key, label in ROWS:
-        if not any(key in metrics for metrics in results.values()):
+        perpetual_key = key[:-2] + "_perpetual" if key.endswith("N_s") else None
+        if not any(key in metrics or perpetual_key in metrics for metrics in results.values()):
             continue
         cells = []
         for name, metrics in results.items():
             paper = PAPER[PAPER_COLUMN.get(name, "trained")].get(key)
-            perpetual = metrics.get(key[:-2] + "_perpetual") if key.endswith("N_s") else None
-            cells += [format_value(metrics.get(key), perpetual), format_value(paper)]
+            cells += [survival_value(metrics, key, perpetual_key), format_value(paper)]
         row(label, cells)
-    names = sorted({k[len("transfer_"):-len("_survival_s")]
-                    for m in results.values() for k in m if k.endswith("_survival_s")},
+    names = sorted({k.removeprefix("transfer_").removesuffix(suffix)
+                    for m in results.values() for k in m for suffix in TRANSFER_KEYS
+                    if k.startswith("transfer_") and k.endswith(suffix)},
                    key=lambda n: (n != "nominal", n))  # fmt: skip
     for transfer in names:
         cells = []
         for metrics in results.values():
-            survival = format_value(
-                metrics.get(f"transfer_{transfer}_survival_s"),
-                metrics.get(f"transfer_{transfer}_perpetual"),
-            )
+            survival = survival_value(metrics, f"transfer_{transfer}_survival_s",
+                                      f"transfer_{transfer}_perpetual")  # fmt: skip
             rms = format_value(metrics.get(f"transfer_{transfer}_heading_rms_mps"))
             cells += [f"{survival} / {rms}", "—"]
         row(TRANSFER_ROW.format(name=transfer), cells)

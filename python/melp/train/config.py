@@ -34,7 +34,6 @@ else:  # pragma: no cover - Python 3.10
 from melp._core import (
     MAX_COMMAND_ACCELERATION,
     MAX_FLIGHT_FOOT_LIFT,
-    MAX_OBSERVATION_SPEED_GAIN,
     OBSERVATION_NAMES,
 )
 from melp.digit.controller import DEFAULT_CONFIG as DEFAULT_CONTROLLER
@@ -174,12 +173,16 @@ class TrainConfig:
         for name in ("leg_kp", "leg_kd"):
             need(all(g > 0 for g in getattr(self, name)), name,
                  "three numbers > 0 (hip roll, hip pitch, knee)")  # fmt: skip
-        gains, bound = self.observation_speed_gains, MAX_OBSERVATION_SPEED_GAIN
-        need(len(gains) == len(OBSERVATION_NAMES) and all(abs(g) <= bound for g in gains),
+        need(len(self.observation_speed_gains) == len(OBSERVATION_NAMES),
              "observation_speed_gains", f"{len(OBSERVATION_NAMES)} numbers (s/m, one per "
-             f"observation) in [-{bound:g}, {bound:g}]")  # fmt: skip
+             "observation)")  # fmt: skip
         # the controller's own bounds, named as it names them
-        controller_config({"jump_height": list(self.jump_height)})
+        controller_config(
+            {
+                "jump_height": list(self.jump_height),
+                "observation_speed_gains": list(self.observation_speed_gains),
+            }
+        )
         for name in ("initial_policy", "model_path"):
             path = getattr(self, name)
             need(path == "" or Path(path).is_file(), name, '"" or an existing file')
