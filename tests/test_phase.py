@@ -465,6 +465,22 @@ def test_bad_observation_speed_gains_are_refused_by_name(gains, needle) -> None:
         controller_config({"observation_speed_gains": gains})
 
 
+@pytest.mark.parametrize(
+    "options",
+    [{"velocity_trim_gain": -0.1}, {"velocity_trim_gain": 2.0},
+     {"velocity_trim_gain": float("nan")}, {"velocity_trim_limits": [0.05, 0.1]},
+     {"velocity_trim_limits": [-0.1, -0.05]}, {"velocity_trim_limits": [-0.5, 0.1]},
+     {"velocity_trim_limits": [-0.1, float("inf")]}, {"velocity_trim_limits": [-0.1]}],
+    ids=["negative gain", "gain > 1", "nan gain", "lowest > 0", "highest < 0", "too low",
+         "infinite", "one bound"],
+)  # fmt: skip
+def test_bad_velocity_trims_are_refused_by_name(options) -> None:
+    from melp.digit.controller import controller_config
+
+    with pytest.raises(ValueError, match=next(iter(options))):
+        controller_config(options)
+
+
 def test_a_flight_foot_lift_raises_the_soles_in_flight() -> None:
     """``flight_foot_lift`` raises the flight's sole target mid-flight (the Rust
     tests check its profile): the shipped policy's soles, in MuJoCo, clear the

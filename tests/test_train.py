@@ -138,6 +138,9 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"observation_speed_gains": [0.0] * 13}, "observation_speed_gains must be 14 numbers"),
         ({"observation_speed_gains": [0.0, 0.0, 11.0] + [0.0] * 11}, "observation_speed_gains"),
         ({"observation_speed_gains": "roll_rate"}, "observation_speed_gains must be a list"),
+        ({"velocity_trim_gain": 1.5}, "velocity_trim_gain: must be finite and in"),
+        ({"velocity_trim_limits": [0.05, 0.1]}, "velocity_trim_limits: must be"),
+        ({"velocity_trim_limits": [-0.1]}, "velocity_trim_limits must be two numbers"),
         ({"leg_kp": [1500.0, 300.0]}, "leg_kp must be three numbers"),
         ({"leg_kd": [20.0, 0.0, 8.0]}, "leg_kd must be three numbers > 0"),
         ({"leg_kp": [1500.0, float("inf"), 300.0]}, "leg_kp must be finite"),
@@ -391,9 +394,10 @@ def test_training_rollouts_score_with_the_configured_reward_weights():
     "option",
     [{"hip_yaw_in_stance": "neutral"}, {"command_acceleration": 0.1},
      {"leg_kp": [1500.0, 300.0, 300.0], "leg_kd": [20.0, 8.0, 8.0]}, {"jump_height": [0.04, 0.15]},
-     {"observation_speed_gains": [0.0, 0.0, 1.5] + [0.0] * 11}],
+     {"observation_speed_gains": [0.0, 0.0, 1.5] + [0.0] * 11},
+     {"velocity_trim_gain": 0.5, "velocity_trim_limits": [-0.1, 0.0]}],
     ids=["hip_yaw_in_stance", "command_acceleration", "leg_gains", "jump_height",
-         "observation_speed_gains"],
+         "observation_speed_gains", "velocity_trim"],
 )  # fmt: skip
 def test_the_controller_options_reach_the_rollouts_and_the_run_s_policy_files(option):
     default, changed = tiny_config(), tiny_config(**option)

@@ -339,6 +339,8 @@ MAX_FLIGHT_FOOT_LIFT: float
 """Largest controller option ``flight_foot_lift`` (m)."""
 MAX_OBSERVATION_SPEED_GAIN: float
 """Largest magnitude (s/m) of an entry of the controller option ``observation_speed_gains``."""
+MAX_VELOCITY_TRIM_LIMIT: float
+"""Largest magnitude (m/s) of either bound of the controller option ``velocity_trim_limits``."""
 MAX_ANKLE_DEGREE: int
 """Highest total degree of the ankle polynomial."""
 

@@ -152,6 +152,8 @@ impl BatchController {
             sim.schedule = schedules[row];
             sim.schedule_start = 0.0;
             sim.command = Command::default();
+            sim.untrimmed = Command::default();
+            sim.velocity_trim = 0.0;
             sim.follow_command(&self.config);
             sim.options = options[row];
             sim.scale_factors = options[row].scale_factors();

@@ -34,6 +34,10 @@ pub const MAX_FLIGHT_FOOT_LIFT: f64 = 0.3;
 /// an observation seen at 0.6 m/s is 7 times the one seen in place.
 pub const MAX_OBSERVATION_SPEED_GAIN: f64 = 10.0;
 
+/// Largest magnitude of either `velocity_trim_limits` bound (m/s): the most
+/// the followed heading velocity may differ from the user's.
+pub const MAX_VELOCITY_TRIM_LIMIT: f64 = 0.3;
+
 /// `Ok(())` when `value` is finite and in `[lo, hi]`.
 pub(crate) fn within(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<()> {
     if value.is_finite() && (lo..=hi).contains(&value) {
@@ -160,6 +164,24 @@ pub struct ControllerConfig {
     /// default, every entry): the paper's observation. Each entry in
     /// [−[`MAX_OBSERVATION_SPEED_GAIN`], [`MAX_OBSERVATION_SPEED_GAIN`]].
     pub observation_speed_gains: [f64; N_OBS],
+    /// Integral action on the heading velocity, per hop (dimensionless, in
+    /// [0, 1]): at every touchdown that closes a hop, the trim grows by
+    /// `velocity_trim_gain × (v − v_hop)`, `v` the heading velocity the law
+    /// follows before the trim and `v_hop` the hop's mean velocity (the
+    /// `hop_velocity_error` of eq. (4)), and is then clamped to
+    /// `velocity_trim_limits` and to `±|v|`, so the followed velocity keeps
+    /// the sign of `v` and is 0 when `v` is. It is not integrated while `v`
+    /// still ramps toward the user's command (`command_acceleration`). The
+    /// law follows `v` plus the trim (the
+    /// observation, the SLIP plan, `observation_speed_gains`), so a policy
+    /// that hops faster or slower than it is told converges to the command
+    /// over a few hops; reports keep the user's command. Each episode starts
+    /// from no trim. 0 (the default): no trim, the paper's law.
+    pub velocity_trim_gain: f64,
+    /// The lowest and highest trim (m/s): `lowest <= 0 <= highest`, each of
+    /// magnitude at most [`MAX_VELOCITY_TRIM_LIMIT`]; `[-0.1, 0]` only ever
+    /// slows the law down.
+    pub velocity_trim_limits: [f64; 2],
     /// Toe-A/B motor PD in stance (flight: passive ankles).
     pub toe_gains: [f64; 2],
     /// Arm PD (all phases).
@@ -305,6 +327,8 @@ impl Default for ControllerConfig {
             hip_yaw_in_stance: HipYawInStance::Action,
             command_acceleration: 0.0,
             observation_speed_gains: [0.0; N_OBS],
+            velocity_trim_gain: 0.0,
+            velocity_trim_limits: [-0.1, 0.1],
             toe_gains: [30.0, 1.0],
             arm_gains: [100.0, 5.0],
             stiffness_scale: 1e4,
@@ -402,6 +426,20 @@ impl ControllerConfig {
             0.0,
             MAX_COMMAND_ACCELERATION,
         )?;
+        within("velocity_trim_gain", self.velocity_trim_gain, 0.0, 1.0)?;
+        let [lowest, highest] = self.velocity_trim_limits;
+        // NaN and infinities are outside both ranges.
+        if !((-MAX_VELOCITY_TRIM_LIMIT..=0.0).contains(&lowest)
+            && (0.0..=MAX_VELOCITY_TRIM_LIMIT).contains(&highest))
+        {
+            return Err(MelpError::Invalid {
+                name: "velocity_trim_limits",
+                message: format!(
+                    "must be [lowest, highest] m/s with -{MAX_VELOCITY_TRIM_LIMIT} <= lowest <= 0 <= highest <= {MAX_VELOCITY_TRIM_LIMIT}, got {:?}",
+                    self.velocity_trim_limits
+                ),
+            });
+        }
         let bound = MAX_OBSERVATION_SPEED_GAIN;
         for (&gain, observation) in self.observation_speed_gains.iter().zip(OBSERVATION_NAMES) {
             if !(gain.is_finite() && gain.abs() <= bound) {

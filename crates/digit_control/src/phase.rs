@@ -68,6 +68,7 @@ pub(crate) fn touchdown(
         let x = sim.in_hop_frame(&point)[0];
         if hop_time > 0.0 {
             sim.hop_velocity = (x - sim.touchdown_x) / hop_time;
+            sim.update_trim(config);
         }
         sim.touchdowns += 1;
     }

@@ -31,6 +31,11 @@ pub(crate) struct Simulation {
     /// The command the law follows at this control step: the schedule's,
     /// rate-limited by `command_acceleration` ([`Simulation::follow_command`]).
     pub(crate) command: Command,
+    /// The user's command rate-limited by `command_acceleration`, before
+    /// the velocity trim; and the trim (m/s), added to its heading velocity
+    /// in `command` (`velocity_trim_gain`).
+    pub(crate) untrimmed: Command,
+    pub(crate) velocity_trim: f64,
     pub(crate) options: EpisodeOptions,
     /// Multipliers of `torque_scale_p`, `torque_scale_v`, `foot_scale`.
     pub(crate) scale_factors: [f64; 9],
@@ -86,6 +91,8 @@ impl Simulation {
             schedule: CommandSchedule::default(),
             schedule_start: 0.0,
             command: Command::default(),
+            untrimmed: Command::default(),
+            velocity_trim: 0.0,
             options: EpisodeOptions::default(),
             scale_factors: [1.0; 9],
             reference,
@@ -115,20 +122,48 @@ impl Simulation {
 
     /// Moves the followed `command` one control step toward the user's:
     /// the heading and lateral velocities by at most `command_acceleration
-    /// × control_dt` (at once when that is 0), the heading yaw at once.
+    /// × control_dt` (at once when that is 0), the heading yaw at once;
+    /// then adds the velocity trim to its heading velocity.
     pub(crate) fn follow_command(&mut self, config: &ControllerConfig) {
         let target = self.user_command();
         let limit = config.command_acceleration * config.control_dt;
-        if limit == 0.0 {
-            self.command = target;
+        let toward = |from: f64, to: f64| from + (to - from).clamp(-limit, limit);
+        self.untrimmed = if limit == 0.0 {
+            target
+        } else {
+            Command {
+                heading_velocity: toward(self.untrimmed.heading_velocity, target.heading_velocity),
+                lateral_velocity: toward(self.untrimmed.lateral_velocity, target.lateral_velocity),
+                heading_yaw: target.heading_yaw,
+            }
+        };
+        self.apply_trim();
+    }
+
+    /// `command`: the untrimmed command, its heading velocity plus the trim
+    /// (the same bits without one).
+    fn apply_trim(&mut self) {
+        self.command = self.untrimmed;
+        if self.velocity_trim != 0.0 {
+            self.command.heading_velocity += self.velocity_trim;
+        }
+    }
+
+    /// At a touchdown that closes a hop of mean heading velocity
+    /// `hop_velocity`: the trim's integral step (`velocity_trim_gain`),
+    /// applied to `command` at once.
+    pub(crate) fn update_trim(&mut self, config: &ControllerConfig) {
+        // Conditional integration: not while the command is still ramping.
+        if config.velocity_trim_gain == 0.0 || self.untrimmed != self.user_command() {
             return;
         }
-        let toward = |from: f64, to: f64| from + (to - from).clamp(-limit, limit);
-        self.command = Command {
-            heading_velocity: toward(self.command.heading_velocity, target.heading_velocity),
-            lateral_velocity: toward(self.command.lateral_velocity, target.lateral_velocity),
-            heading_yaw: target.heading_yaw,
-        };
+        let followed = self.untrimmed.heading_velocity;
+        let error = followed - self.hop_velocity;
+        let [lowest, highest] = config.velocity_trim_limits;
+        let speed = followed.abs();
+        self.velocity_trim = (self.velocity_trim + config.velocity_trim_gain * error)
+            .clamp(lowest.max(-speed), highest.min(speed));
+        self.apply_trim();
     }
 
     /// One leg's joint angles `[hip_roll, hip_yaw, hip_pitch, knee, shin,
@@ -188,5 +223,116 @@ impl Simulation {
     pub(crate) fn in_hop_frame(&self, point: &[f64; 3]) -> [f64; 3] {
         let d: [f64; 3] = std::array::from_fn(|i| point[i] - self.origin[i]);
         to_heading(self.origin_yaw, &d)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::CommandSchedule;
+
+    fn following(heading_velocity: f64, config: &ControllerConfig) -> Simulation {
+        let mut sim = Simulation::idle(config, &crate::testing::layout());
+        sim.schedule = CommandSchedule::constant(Command {
+            heading_velocity,
+            lateral_velocity: 0.05,
+            heading_yaw: 0.2,
+        });
+        sim.follow_command(config);
+        sim
+    }
+
+    fn trimmed(gain: f64, limits: [f64; 2]) -> ControllerConfig {
+        ControllerConfig {
+            velocity_trim_gain: gain,
+            velocity_trim_limits: limits,
+            ..ControllerConfig::default()
+        }
+    }
+
+    #[test]
+    fn the_velocity_trim_integrates_each_hops_error_within_its_limits() {
+        let config = trimmed(0.25, [-0.1, 0.08]);
+        let mut sim = following(0.3, &config);
+        sim.hop_velocity = 0.38; // 0.08 m/s too fast: the trim slows the law by 0.02
+        sim.update_trim(&config);
+        assert!((sim.velocity_trim + 0.02).abs() < 1e-15);
+        assert!((sim.command.heading_velocity - 0.28).abs() < 1e-15);
+        assert_eq!(
+            (sim.command.lateral_velocity, sim.command.heading_yaw),
+            (0.05, 0.2),
+            "only the heading velocity is trimmed"
+        );
+        sim.follow_command(&config);
+        assert!((sim.command.heading_velocity - 0.28).abs() < 1e-15, "held");
+        for _ in 0..100 {
+            sim.update_trim(&config);
+        }
+        assert_eq!(sim.velocity_trim, -0.1, "the lowest trim");
+        sim.hop_velocity = 0.0;
+        for _ in 0..100 {
+            sim.update_trim(&config);
+        }
+        assert_eq!(sim.velocity_trim, 0.08, "the highest trim");
+    }
+
+    #[test]
+    fn the_trim_never_reverses_the_command_nor_moves_it_from_zero() {
+        let config = trimmed(1.0, [-0.3, 0.3]);
+        let mut sim = following(0.05, &config);
+        sim.hop_velocity = 0.3;
+        sim.update_trim(&config);
+        assert_eq!(sim.command.heading_velocity, 0.0, "held at -|v|");
+        let mut sim = following(-0.05, &config);
+        sim.hop_velocity = -0.3;
+        sim.update_trim(&config);
+        assert_eq!(sim.command.heading_velocity, 0.0);
+        let mut sim = following(0.0, &config);
+        sim.hop_velocity = 0.2;
+        sim.update_trim(&config);
+        assert_eq!(
+            (sim.velocity_trim, sim.command.heading_velocity),
+            (0.0, 0.0)
+        );
+    }
+
+    #[test]
+    fn no_gain_or_a_ramping_command_leaves_the_command_as_followed() {
+        let plain = ControllerConfig::default();
+        let mut sim = following(-0.0, &plain);
+        sim.hop_velocity = 0.2;
+        sim.update_trim(&plain);
+        assert!(
+            sim.command.heading_velocity.is_sign_negative(),
+            "the same bits"
+        );
+        let ramped = ControllerConfig {
+            command_acceleration: 0.1,
+            ..trimmed(0.5, [-0.1, 0.1])
+        };
+        let mut sim = following(0.3, &ramped);
+        assert!(sim.untrimmed.heading_velocity < 0.3);
+        sim.hop_velocity = 1.0;
+        sim.update_trim(&ramped);
+        assert_eq!(
+            sim.velocity_trim, 0.0,
+            "not integrated while the command ramps"
+        );
+    }
+
+    #[test]
+    fn bad_trim_options_are_refused_by_name() {
+        for (gain, limits) in [
+            (-0.1, [-0.1, 0.1]),
+            (1.5, [-0.1, 0.1]),
+            (f64::NAN, [-0.1, 0.1]),
+            (0.1, [0.05, 0.1]),
+            (0.1, [-0.1, -0.05]),
+            (0.1, [-0.5, 0.1]),
+            (0.1, [-0.1, f64::INFINITY]),
+        ] {
+            let error = trimmed(gain, limits).validate().unwrap_err().to_string();
+            assert!(error.contains("velocity_trim"), "{error}");
+        }
     }
 }

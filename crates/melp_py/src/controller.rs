@@ -361,6 +361,10 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     )?;
     m.add("MAX_FLIGHT_FOOT_LIFT", core::config::MAX_FLIGHT_FOOT_LIFT)?;
     m.add(
+        "MAX_VELOCITY_TRIM_LIMIT",
+        core::config::MAX_VELOCITY_TRIM_LIMIT,
+    )?;
+    m.add(
         "MAX_OBSERVATION_SPEED_GAIN",
         core::config::MAX_OBSERVATION_SPEED_GAIN,
     )?;

@@ -222,7 +222,7 @@ macro_rules! from_dict {
 from_dict!(defaults ControllerConfig {
     law, control_dt, torque_scale_p, torque_scale_v, foot_scale, foot_offset, flight_foot_lift,
     ankle_offset, leg_kp, leg_kd, hip_yaw_gains, hip_yaw_in_stance, toe_gains, arm_gains, stiffness_scale, stiffness_bounds,
-    command_acceleration, observation_speed_gains, initial_stiffness, jump_height, touchdown_rule, touchdown_deflection, touchdown_clearance,
+    command_acceleration, observation_speed_gains, velocity_trim_gain, velocity_trim_limits, initial_stiffness, jump_height, touchdown_rule, touchdown_deflection, touchdown_clearance,
     sustained_deflection, sustained_time, liftoff_deflection, airborne_sole_speed, airborne_time,
     min_phase_time, slip_origin, reference_dt, reward_weights, reward_form,
     flight_reward, max_tilt, min_height, raibert, slip_tracking,
@@ -277,7 +277,8 @@ macro_rules! to_dict {
 to_dict!(ControllerConfig {
     control_dt, torque_scale_p, torque_scale_v, foot_scale, foot_offset, flight_foot_lift, ankle_offset, leg_kp,
     leg_kd, hip_yaw_gains, toe_gains, arm_gains, stiffness_scale, stiffness_bounds,
-    command_acceleration, observation_speed_gains, initial_stiffness, jump_height, touchdown_deflection,
+    command_acceleration, observation_speed_gains, velocity_trim_gain, velocity_trim_limits, initial_stiffness,
+    jump_height, touchdown_deflection,
     touchdown_clearance, sustained_deflection, sustained_time, liftoff_deflection, airborne_sole_speed,
     airborne_time, min_phase_time, reference_dt, reward_weights, flight_reward, max_tilt, min_height;
     named law, hip_yaw_in_stance, touchdown_rule, slip_origin, reward_form;

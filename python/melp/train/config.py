@@ -47,7 +47,8 @@ MASK_NAMES = ("physical", "warm_start")
 BACKENDS = ("local", "ray")
 CONTROL_DT: float = DEFAULT_CONTROLLER["control_dt"]  # s, the control period training uses
 CONTROLLER_KEYS = ("hip_yaw_in_stance", "command_acceleration", "flight_foot_lift",
-                   "leg_kp", "leg_kd", "jump_height", "observation_speed_gains")  # fmt: skip
+                   "leg_kp", "leg_kd", "jump_height", "observation_speed_gains",
+                   "velocity_trim_gain", "velocity_trim_limits")  # fmt: skip
 """The keys that are controller options, recorded in a run's policy files when not the default."""
 
 
@@ -105,6 +106,8 @@ class TrainConfig:
     leg_kd: tuple[float, float, float]
     jump_height: tuple[float, float]
     observation_speed_gains: tuple[float, ...]
+    velocity_trim_gain: float
+    velocity_trim_limits: tuple[float, float]
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -181,6 +184,8 @@ class TrainConfig:
             {
                 "jump_height": list(self.jump_height),
                 "observation_speed_gains": list(self.observation_speed_gains),
+                "velocity_trim_gain": self.velocity_trim_gain,
+                "velocity_trim_limits": list(self.velocity_trim_limits),
             }
         )
         for name in ("initial_policy", "model_path"):
