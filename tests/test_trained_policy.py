@@ -39,15 +39,15 @@ def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_to_0_3_m_per_s_with_re
     # It goes where it is told: the base's mean velocity over the last 5 s (from MuJoCo).
     velocity = _last_5_s_velocity(rollout, result, axis=0)
     # In place: 0.006 m/s here, from rest without the evaluation's initial speed
-    # perturbation. It hops too fast at the slow commands: 0.166, 0.275 and 0.362 m/s
-    # at 0.1-0.3 m/s (melp.eval's sweep passes 0-0.05 and 0.4-0.6 m/s, not 0.1-0.35);
-    # stage 9's iteration 10 without its observation_speed_gains, shipped before it,
-    # 0.161, 0.258 and 0.342 (its sweep: 0-0.05 and 0.3-0.55 m/s).
-    np.testing.assert_allclose(velocity[0], 0.0, atol=0.08)
+    # perturbation. At 0.1-0.3 m/s: 0.114, 0.219 and 0.328 m/s, with the speed trim
+    # (velocity_trim_gain) still converging after the 3 s ramp; without it, 0.166,
+    # 0.275 and 0.362 m/s (the policy shipped before it; melp.eval's sweep then
+    # failed 0.1-0.35 m/s).
+    np.testing.assert_allclose(velocity[0], 0.0, atol=0.05)
     speeds = [c[0] for c in commands[1:]]
     assert np.all(np.diff(velocity) > 0.05), velocity  # faster at each larger command
-    # Within 0.08 m/s: the 0.075 m/s too fast at 0.2 is what it does, not noise.
-    np.testing.assert_allclose(velocity[1:], speeds, atol=0.08)
+    # Within melp.eval's tolerance, 0.05 m/s, of each command.
+    np.testing.assert_allclose(velocity[1:], speeds, atol=0.05)
 
 
 def test_the_trained_policy_is_the_warm_start_improved_on_its_mask():
