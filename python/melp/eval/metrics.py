@@ -26,6 +26,7 @@ Rules that matter (docs/evaluation.md defines every metric and its trial):
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
@@ -130,6 +131,11 @@ def touchdown_indices(contact: np.ndarray, dt: float, min_flight: float) -> np.n
 def touchdowns(record: TrialRecord, min_flight: float) -> np.ndarray:
     """:func:`touchdown_indices` of a trial."""
     return touchdown_indices(record.contact, record.dt, min_flight)
+
+
+def _per_seed(seeds: Sequence[int], fn: Callable[[int], Any]) -> list[Any]:
+    """``fn(seed)`` for each of ``seeds``, in order."""
+    return [fn(s) for s in seeds]
 
 
 def valid_slice(record: TrialRecord, config: EvalConfig) -> slice:
@@ -289,7 +295,7 @@ def evaluate(
                        strict=True)) if plan else {}  # fmt: skip
 
     m: dict[str, Any] = {}
-    per_seed = lambda fn: [fn(s) for s in seeds]  # noqa: E731
+    per_seed = functools.partial(_per_seed, seeds)
 
     if "heading" in need:  # the heading velocity sweep
         passed = [
@@ -402,7 +408,7 @@ def _slow_metrics(m: dict[str, Any], records: dict[tuple, TrialRecord], config: 
                   slow: Sequence[float], seeds: range) -> None:  # fmt: skip
     """The torso's attitude (peak pitch, ranges) and the peak joint speeds and motor
     powers over the heading trials at ``slow`` velocities, into ``m``."""
-    per_seed = lambda fn: [fn(s) for s in seeds]  # noqa: E731
+    per_seed = functools.partial(_per_seed, seeds)
 
     def attitude(s: int) -> np.ndarray | None:
         rows = []
