@@ -151,7 +151,6 @@ impl BatchController {
             sim.touchdowns = 0;
             sim.schedule = schedules[row];
             sim.schedule_start = 0.0;
-            sim.command = Command::default();
             sim.untrimmed = Command::default();
             sim.velocity_trim = 0.0;
             sim.follow_command(&self.config);

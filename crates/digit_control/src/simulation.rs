@@ -141,11 +141,14 @@ impl Simulation {
     }
 
     /// `command`: the untrimmed command, its heading velocity plus the trim
-    /// (the same bits without one).
+    /// held within `±|v|` (so also while `v` ramps down toward a lower
+    /// command); the same bits without a trim.
     fn apply_trim(&mut self) {
         self.command = self.untrimmed;
-        if self.velocity_trim != 0.0 {
-            self.command.heading_velocity += self.velocity_trim;
+        let speed = self.untrimmed.heading_velocity.abs();
+        let trim = self.velocity_trim.clamp(-speed, speed);
+        if trim != 0.0 {
+            self.command.heading_velocity += trim;
         }
     }
 
@@ -294,6 +297,28 @@ mod tests {
             (sim.velocity_trim, sim.command.heading_velocity),
             (0.0, 0.0)
         );
+    }
+
+    #[test]
+    fn a_command_ramping_down_never_turns_the_trimmed_command_around() {
+        let config = ControllerConfig {
+            command_acceleration: 0.5,
+            ..trimmed(1.0, [-0.1, 0.1])
+        };
+        let mut sim = following(0.0, &config);
+        sim.schedule.initial.heading_velocity = 0.3;
+        sim.untrimmed = sim.user_command(); // the ramp is over
+        sim.hop_velocity = 0.4; // 0.1 m/s too fast
+        sim.update_trim(&config);
+        assert!((sim.command.heading_velocity - 0.2).abs() < 1e-15);
+        sim.schedule.initial.heading_velocity = 0.0; // told to stop: v ramps down
+        for _ in 0..1000 {
+            sim.follow_command(&config);
+            let v = sim.untrimmed.heading_velocity;
+            assert!((0.0..=v).contains(&sim.command.heading_velocity), "{v}");
+        }
+        assert_eq!(sim.command.heading_velocity, 0.0);
+        assert_eq!(sim.velocity_trim, -0.1, "kept until the next hop");
     }
 
     #[test]
