@@ -163,6 +163,8 @@ impl Simulation {
         let followed = self.untrimmed.heading_velocity;
         let error = followed - self.hop_velocity;
         let [lowest, highest] = config.velocity_trim_limits;
+        // The integral itself is held within ±|v| as well as where it is applied,
+        // so it does not wind up beyond what a slow command can use.
         let speed = followed.abs();
         self.velocity_trim = (self.velocity_trim + config.velocity_trim_gain * error)
             .clamp(lowest.max(-speed), highest.min(speed));
