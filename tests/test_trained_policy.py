@@ -38,9 +38,10 @@ def test_the_trained_policy_hops_10_s_in_place_and_at_0_1_to_0_3_m_per_s_with_re
     assert base_height.min() > 0.8, base_height.min()
     # It goes where it is told: the base's mean velocity over the last 5 s (from MuJoCo).
     velocity = _last_5_s_velocity(rollout, result, axis=0)
-    # In place: 0.006 m/s here, from rest without the evaluation's initial speed
-    # perturbation. At 0.1-0.3 m/s: 0.114, 0.219 and 0.328 m/s, with the speed trim
-    # (velocity_trim_gain) still converging after the 3 s ramp; without it, 0.166,
+    # In place: 0.001 m/s here, from rest without the evaluation's initial speed
+    # perturbation. At 0.1-0.3 m/s: 0.108, 0.217 and 0.325 m/s, with the speed trim
+    # (velocity_trim_gain) still converging after the 3 s ramp (before the knee and
+    # speed-lean weights: 0.006, 0.114, 0.219, 0.328); without the trim, 0.166,
     # 0.275 and 0.362 m/s (the policy shipped before it; melp.eval's sweep then
     # failed 0.1-0.35 m/s).
     np.testing.assert_allclose(velocity[0], 0.0, atol=0.05)
@@ -64,7 +65,7 @@ def test_the_trained_policy_follows_0_1_m_per_s_sideways():
     rollout, result = _hop_10_s([(0.0, 0.1, 0.0), (0.0, -0.1, 0.0)])
     np.testing.assert_array_equal(result.lengths, rollout.world.max_steps)  # no fall
     velocity = _last_5_s_velocity(rollout, result, axis=1)  # from MuJoCo
-    # Within melp.eval's 0.05 m/s of the command (a level of its lateral row): 0.066
+    # Within melp.eval's 0.05 m/s of the command (a level of its lateral row): 0.065
     # and -0.066 m/s here (stage 8's policy, shipped before it: 0.068 and -0.068);
     # stage 8's iteration 105, before its hip-roll gain x 5, moves 0.041 and -0.030 m/s.
     np.testing.assert_allclose(velocity, [0.1, -0.1], atol=0.05)

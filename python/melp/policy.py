@@ -46,7 +46,8 @@ DIGIT_TRAINED = Path(__file__).with_name("policies") / "digit_trained.json"
 """The shipped policy of the project's ARS runs: stage 9's iteration 10
 (``training/digit-trained-stage9``, kept there as ``snapshots/iteration-0010.json``,
 with the run's command, configuration, code version, learning curve and
-resumable checkpoint) with two controller options set by hand. ``observation_speed_gains``
+resumable checkpoint) with two controller options and two weights set by hand.
+``observation_speed_gains``
 (``roll_rate`` 1.33, ``nominal_foot_x`` −0.25, ``yaw_error`` −0.25,
 ``ydot_error`` 1.0 s/m: the policy sees those observations × ``1 + g |v|``, v
 the heading speed of the command it follows, so at 0.6 m/s its roll damping is
@@ -55,8 +56,13 @@ the heading speed of the command it follows, so at 0.6 m/s its roll damping is
 ``velocity_trim_gain = 0.1`` with ``velocity_trim_limits = [-0.1, 0.1]`` m/s
 (integral action on the heading velocity, per hop, 0 at a zero command, so in
 place it is iteration 10 bit for bit; ``training/README.md``, "A speed trim";
-kept as ``training/probes/stage9-it10-speed-gains-velocity-trim.json``, the
-same bytes). Stage 9 trained, with the velocity-gated
+``training/probes/stage9-it10-speed-gains-velocity-trim.json``). The weights:
+the stance knee's on ``z_error`` × 1.2, and the stance hip pitch's on
+``nominal_foot_x`` at 7 (an entry outside the trainable mask, a lean against
+the speed), which cut its pitch by 2.8° (``training/README.md``, "The stance
+knee's height gain and a speed lean"; kept as
+``training/probes/stage9-shipped-knee-height-1.2-speed-lean-7.json``, the same
+bytes). Stage 9 trained, with the velocity-gated
 reward and a fifth of its episodes in place, from a hand variant
 (``training/probes/speed-gated-it30-foot-x-bias-0.001-nominal-0.85.json``: the
 ``foot_x`` bias at −0.001 and its weight on ``nominal_foot_x`` × 0.85, which
@@ -79,11 +85,11 @@ before :data:`DIGIT_WARM_START` (``training/digit-trained/initial_policy.json``)
 with the ``physical`` mask. In the full ``python -m melp.eval`` (30 s trials,
 3 seeds, MuJoCo 4.2.0) it hops perpetually to 0.6 m/s (the sweep passes every
 level from 0 to 0.6 m/s) and under the 30 N sideways push, tracks ±0.15 m/s
-sideways and the 0 → 90° turn at 0.2 m/s within 0.040 rad RMS, drifts
-0.0036 m/s at a zero command, climbs 19°, descends 12°, keeps its torso's roll
-within (−0.56°, 0.33°) and its yaw within (−0.37°, 0.86°), and survives every
-transfer row; it is still short of the issue's targets in pitch (10.6°, the
-range up to 7.44°) and the step (2 cm; 3 cm without the trim)
+sideways and the 0 → 90° turn at 0.2 m/s within 0.037 rad RMS, drifts
+0.001 m/s at a zero command, climbs 14°, descends 16°, keeps its torso's roll
+within (−0.86°, 0.38°) and its yaw within (−0.56°, 0.96°), and survives every
+transfer row; it is still short of the issue's targets in pitch (7.87°, the
+range (−7.87°, 5.96°)) and the step (2 cm)
 (``training/README.md`` says what limits it)."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]
