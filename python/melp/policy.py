@@ -82,14 +82,8 @@ m/s², ``flight_foot_lift = 0.04`` m, ``leg_kp = [1500, 300, 450]`` N m/rad,
 ``SparseLinearPolicy.controller_options``: pass them as ``controller=`` to
 ``BatchRollout`` or the environment). Stages 1–4 go back to the warm start
 before :data:`DIGIT_WARM_START` (``training/digit-trained/initial_policy.json``)
-with the ``physical`` mask. In the full ``python -m melp.eval`` (30 s trials,
-3 seeds, MuJoCo 4.2.0) it hops perpetually to 0.6 m/s (the sweep passes every
-level from 0 to 0.6 m/s) and under the 30 N sideways push, tracks ±0.15 m/s
-sideways and the 0 → 90° turn at 0.2 m/s within 0.037 rad RMS, drifts
-0.001 m/s at a zero command, climbs 14°, descends 16°, keeps its torso's roll
-within (−0.86°, 0.38°) and its yaw within (−0.56°, 0.96°), and survives every
-transfer row; it is still short of the issue's targets in pitch (7.87°, the
-range (−7.87°, 5.96°)) and the step (2 cm)
-(``training/README.md`` says what limits it)."""
+with the ``physical`` mask. Its Table I row (``python -m melp.eval --controllers trained``)
+is in the README, "Evaluation", with the targets it misses; ``training/README.md``
+says what limits them."""
 
 __all__ = ["DIGIT_TRAINED", "DIGIT_WARM_START", "SparseLinearPolicy", "act_batch"]
