@@ -38,6 +38,7 @@ from fuzz_runner import (
 )
 from melp import _core
 from melp.digit.controller import (
+    FLIGHT_RESIDUALS,
     HIP_YAW_IN_STANCE,
     REWARD_FORMS,
     controller_config,
@@ -115,7 +116,7 @@ def config_value(default: Any) -> st.SearchStrategy[Any]:
         return st.one_of(st.just(default), hostile_scalars(-scale, scale))
     if isinstance(default, str):
         # The valid names of the enum options, among hostile ones.
-        names = [*LAWS, *HIP_YAW_IN_STANCE, *REWARD_FORMS]
+        names = [*LAWS, *HIP_YAW_IN_STANCE, *FLIGHT_RESIDUALS, *REWARD_FORMS]
         return st.sampled_from([default, "", *names, "nope", None, 1.0])
     if isinstance(default, list):
         shape = np.asarray(default, dtype=np.float64).shape

@@ -524,6 +524,16 @@ def test_stiffer_flight_hip_roll_gains_narrow_the_torso_roll() -> None:
     assert max(peaks["own"]) < 1.0 < min(peaks["default"]), peaks
 
 
+@pytest.mark.parametrize("residual", ["late", "", "Ramped", 1.0, None])
+def test_bad_flight_residuals_are_refused_by_name(residual) -> None:
+    from melp.digit.controller import FLIGHT_RESIDUALS, controller_config
+
+    assert FLIGHT_RESIDUALS == ("stepped", "ramped")
+    assert controller_config({})["flight_residual"] == "stepped"  # eq. (10), the paper's
+    with pytest.raises(ValueError, match="flight_residual"):
+        controller_config({"flight_residual": residual})
+
+
 @pytest.mark.parametrize("lift", [-0.01, float("nan"), float("inf"), 0.5])
 def test_bad_flight_foot_lifts_are_refused_by_name(lift) -> None:
     from melp.digit.controller import controller_config

@@ -129,6 +129,7 @@ def test_a_config_written_by_a_run_reads_back_to_the_same_config(tmp_path):
         ({"reward_weights": [100.0, 100.0, 30.0]}, "reward_weights must be four numbers"),
         ({"reward_weights": [100.0, 100.0, 30.0, 0.0]}, "reward_weights must be four numbers > 0"),
         ({"hip_yaw_in_stance": "twist"}, "hip_yaw_in_stance must be one of"),
+        ({"flight_residual": "late"}, "flight_residual must be one of"),
         ({"reward_form": "product"}, "reward_form must be one of"),
         ({"turn_probability": 1.5}, "turn_probability must be in"),
         ({"turn_probability": -0.1}, "turn_probability must be in"),
@@ -393,10 +394,11 @@ def test_training_rollouts_score_with_the_configured_reward_weights():
 @pytest.mark.parametrize(
     "option",
     [{"hip_yaw_in_stance": "neutral"}, {"command_acceleration": 0.1},
+     {"flight_residual": "ramped"},
      {"leg_kp": [1500.0, 300.0, 300.0], "leg_kd": [20.0, 8.0, 8.0]}, {"jump_height": [0.04, 0.15]},
      {"observation_speed_gains": [0.0, 0.0, 1.5] + [0.0] * 11},
      {"velocity_trim_gain": 0.5, "velocity_trim_limits": [-0.1, 0.0]}],
-    ids=["hip_yaw_in_stance", "command_acceleration", "leg_gains", "jump_height",
+    ids=["hip_yaw_in_stance", "command_acceleration", "flight_residual", "leg_gains", "jump_height",
          "observation_speed_gains", "velocity_trim"],
 )  # fmt: skip
 def test_the_controller_options_reach_the_rollouts_and_the_run_s_policy_files(option):

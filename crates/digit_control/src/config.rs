@@ -106,6 +106,23 @@ pub enum HipYawInStance {
     Neutral,
 }
 
+/// How the flight's foot target brings in the placement residual
+/// `S_xf' x_f'` of eq. (10).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlightResidual {
+    /// The paper's eq. (10): added whole from the liftoff on, so the
+    /// target x steps by `S_xf' x_f'` at the liftoff.
+    #[default]
+    Stepped,
+    /// Swept in with the straight line: the target x goes from the liftoff
+    /// position to `S_xf x_f + S_xf' x_f'` over the planned flight time,
+    /// so it starts where the foot is and the foot rises before it moves
+    /// forward (the toe then clears a riser that the stepped residual
+    /// pushes against). Past the planned touchdown it is eq. (10)'s.
+    Ramped,
+}
+
 /// The controller's constants; the paper leaves most unspecified, so
 /// these are this project's documented choices.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -131,6 +148,9 @@ pub struct ControllerConfig {
     /// more than the base rises. 0 (the default): the paper's eq. (12), `z`
     /// held at `Z_f^off`. At most [`MAX_FLIGHT_FOOT_LIFT`].
     pub flight_foot_lift: f64,
+    /// Flight: how the placement residual enters the foot target
+    /// ([`FlightResidual`]; default `stepped`, the paper's eq. (10)).
+    pub flight_residual: FlightResidual,
     /// `Q_ap^off`, `Q_ar^off` (rad), eqs. (8)–(9). The paper's 0.04 and
     /// 0.366 rad belong to the hardware's joint zeros; in this model toe
     /// pitch and roll are 0 with the foot in its assembly pose, so 0.
@@ -320,6 +340,7 @@ impl Default for ControllerConfig {
             foot_scale: [20.0, 10.0, 20.0],
             foot_offset: [0.1, -1.0],
             flight_foot_lift: 0.0,
+            flight_residual: FlightResidual::Stepped,
             ankle_offset: [0.0, 0.0],
             leg_kp: [300.0, 300.0, 300.0],
             leg_kd: [8.0, 8.0, 8.0],

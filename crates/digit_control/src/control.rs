@@ -299,40 +299,63 @@ mod tests {
         );
     }
 
-    #[test]
-    fn a_flight_foot_lift_changes_the_flight_controls_only_before_the_planned_touchdown() {
-        let flight_controls = |flight_foot_lift: f64| {
-            let config = ControllerConfig {
-                flight_foot_lift,
-                ..Default::default()
-            };
-            let mut c = crate::testing::controller_with(config, 1);
-            let (q, mut v) = standing();
-            start(&mut c, &[&q], &[&v], &[Command::default()]);
-            v[2] = 0.5;
-            let a = action(&[(9, 0.004), (11, 0.001)]);
-            (0..400)
-                .map(|_| {
-                    let phase = observe1(&mut c, &q, &v).phase;
-                    (phase, c.act(&a).unwrap())
-                })
-                .collect::<Vec<_>>()
-        };
-        let (level, lifted) = (flight_controls(0.0), flight_controls(0.05));
-        let changed: Vec<_> = level.iter().zip(&lifted).filter(|(l, m)| l != m).collect();
-        assert!(
-            changed.len() > 50,
-            "{} control steps changed",
-            changed.len()
-        );
-        assert!(changed.iter().all(|(l, _)| l.0 == Phase::Flight));
-        // Past the planned touchdown the same target (the inverse
-        // kinematics, started from another guess, within its tolerance).
-        let (l, m) = (level.last().unwrap(), lifted.last().unwrap());
+    /// The phase and controls of 400 control steps from a standing start,
+    /// thrown upward so that it flies, under `config` and a fixed action with
+    /// `foot_x` (9), `foot_x_residual` (10) and `foot_y` (11) set.
+    fn flight_controls(config: ControllerConfig) -> Vec<(Phase, Vec<f64>)> {
+        let mut c = crate::testing::controller_with(config, 1);
+        let (q, mut v) = standing();
+        start(&mut c, &[&q], &[&v], &[Command::default()]);
+        v[2] = 0.5;
+        let a = action(&[(9, 0.004), (10, 0.003), (11, 0.001)]);
+        (0..400)
+            .map(|_| {
+                let phase = observe1(&mut c, &q, &v).phase;
+                (phase, c.act(&a).unwrap())
+            })
+            .collect()
+    }
+
+    /// `changed` differs from `paper` in more than 50 control steps, all of
+    /// them in flight, and ends with the same controls (past the planned
+    /// touchdown the same target; the inverse kinematics, started from
+    /// another guess, within its tolerance).
+    fn assert_changes_only_the_flight_before_touchdown(
+        paper: &[(Phase, Vec<f64>)],
+        changed: &[(Phase, Vec<f64>)],
+    ) {
+        let differ: Vec<_> = paper.iter().zip(changed).filter(|(l, m)| l != m).collect();
+        assert!(differ.len() > 50, "{} control steps changed", differ.len());
+        assert!(differ.iter().all(|(l, _)| l.0 == Phase::Flight));
+        let (l, m) = (paper.last().unwrap(), changed.last().unwrap());
         assert_eq!(l.0, m.0);
         for (a, b) in l.1.iter().zip(&m.1) {
             assert!((a - b).abs() < 1e-3, "{a} vs {b}");
         }
+    }
+
+    #[test]
+    fn a_flight_foot_lift_changes_the_flight_controls_only_before_the_planned_touchdown() {
+        let lifted = ControllerConfig {
+            flight_foot_lift: 0.05,
+            ..Default::default()
+        };
+        assert_changes_only_the_flight_before_touchdown(
+            &flight_controls(ControllerConfig::default()),
+            &flight_controls(lifted),
+        );
+    }
+
+    #[test]
+    fn a_ramped_flight_residual_changes_the_flight_controls_only_before_the_planned_touchdown() {
+        let ramped = ControllerConfig {
+            flight_residual: crate::config::FlightResidual::Ramped,
+            ..Default::default()
+        };
+        assert_changes_only_the_flight_before_touchdown(
+            &flight_controls(ControllerConfig::default()),
+            &flight_controls(ramped),
+        );
     }
 
     #[test]

@@ -1,12 +1,14 @@
 //! The flight law of one leg: a foot trajectory in the heading frame
 //! (eqs. 10–12: x moves linearly from its liftoff position to the policy's
-//! placement over the planned flight time, y and z held at their offsets,
-//! z optionally lifted mid-flight by `flight_foot_lift`),
+//! placement over the planned flight time, with the placement residual
+//! stepped in at liftoff or, with `flight_residual = ramped`, swept in along
+//! the line; y and z held at their offsets, z optionally lifted mid-flight
+//! by `flight_foot_lift`),
 //! the leg's inverse kinematics to reach it, and joint PD of hip roll, hip
 //! pitch and knee toward the solution. The ankles are passive. In the left
 //! leg's convention.
 
-use crate::config::ControllerConfig;
+use crate::config::{ControllerConfig, FlightResidual};
 use crate::frames::{heading_to_base, Base};
 use crate::kinematics::LegKinematics;
 use crate::layout::{HIP_PITCH, HIP_ROLL, KNEE, LEG_SIGN};
@@ -37,12 +39,14 @@ pub(crate) fn torques(
     } else {
         0.2
     };
-    let start = sim.liftoff_foot_x[leg];
-    let x = if t > flight_time {
-        sf[0] * a[9] + sf[1] * a[10]
-    } else {
-        (sf[0] * a[9] - start) * t / flight_time + start + sf[1] * a[10]
-    };
+    let x = foot_x(
+        config.flight_residual,
+        sim.liftoff_foot_x[leg],
+        sf[0] * a[9],
+        sf[1] * a[10],
+        t,
+        flight_time,
+    );
     let y = sf[2] * a[11] + config.foot_offset[0];
     let z = config.foot_offset[1] + foot_lift(config.flight_foot_lift, t, flight_time);
     let target_heading = [x, y, z];
@@ -58,6 +62,30 @@ pub(crate) fn torques(
         qd,
         torques,
     );
+}
+
+/// The sole target's x (m, relative to the base in the heading frame) at
+/// `t` (s) into a flight planned to last `flight_time` (s): eq. (10), from
+/// the liftoff position `start` to the placement `placement + residual`
+/// (`S_xf x_f`, `S_xf' x_f'`), along a straight line over the planned flight
+/// and held there after it. `residual` is added whole from the liftoff on
+/// ([`FlightResidual::Stepped`], the paper's) or swept in along the line
+/// ([`FlightResidual::Ramped`]: the target starts where the foot is).
+pub(crate) fn foot_x(
+    residual_mode: FlightResidual,
+    start: f64,
+    placement: f64,
+    residual: f64,
+    t: f64,
+    flight_time: f64,
+) -> f64 {
+    if t > flight_time {
+        return placement + residual;
+    }
+    match residual_mode {
+        FlightResidual::Stepped => (placement - start) * t / flight_time + start + residual,
+        FlightResidual::Ramped => (placement + residual - start) * t / flight_time + start,
+    }
 }
 
 /// How far (m) the sole target is raised above `Z_f^off` at `t` (s) into
@@ -105,7 +133,26 @@ pub(crate) fn track_foot(
 
 #[cfg(test)]
 mod tests {
-    use super::foot_lift;
+    use super::{foot_lift, foot_x};
+    use crate::config::FlightResidual::{Ramped, Stepped};
+
+    #[test]
+    fn the_residual_is_stepped_in_at_liftoff_or_swept_in_and_both_end_at_the_placement() {
+        let (start, placement, residual, flight_time) = (-0.1, 0.05, 0.02, 0.2);
+        let x = |mode, t| foot_x(mode, start, placement, residual, t, flight_time);
+        assert_eq!(x(Stepped, 0.0), start + residual, "eq. (10) at liftoff");
+        assert_eq!(x(Ramped, 0.0), start, "from where the foot is");
+        assert!((x(Stepped, 0.1) - (start + placement) / 2.0 - residual).abs() < 1e-15);
+        assert!((x(Ramped, 0.1) - (start + placement + residual) / 2.0).abs() < 1e-15);
+        for t in [0.2, 0.3, 10.0] {
+            for mode in [Stepped, Ramped] {
+                assert!(
+                    (x(mode, t) - (placement + residual)).abs() < 1e-15,
+                    "t = {t}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn the_foot_lift_peaks_mid_flight_and_is_zero_at_liftoff_and_at_touchdown() {

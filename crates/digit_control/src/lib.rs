@@ -47,7 +47,7 @@ mod testing;
 
 pub use ankle::AnkleTransmission;
 pub use batch::BatchController;
-pub use config::{ControllerConfig, HipYawInStance, Law, RewardForm};
+pub use config::{ControllerConfig, FlightResidual, HipYawInStance, Law, RewardForm};
 pub use kinematics::{LegDescription, LegKinematics, Side};
 pub use layout::{LegLayout, RobotLayout};
 pub use observation::StepReport;

@@ -11,8 +11,8 @@ use digit_control::baseline::BalanceConfig;
 use digit_control::raibert::RaibertConfig;
 use digit_control::slip_tracking::SlipTrackingConfig;
 use digit_control::{
-    Command, CommandSchedule, ControllerConfig, EpisodeOptions, HipYawInStance, Law, LegLayout,
-    RewardForm, RobotLayout, SlipOrigin, TouchdownRule,
+    Command, CommandSchedule, ControllerConfig, EpisodeOptions, FlightResidual, HipYawInStance,
+    Law, LegLayout, RewardForm, RobotLayout, SlipOrigin, TouchdownRule,
 };
 use pyo3::conversion::FromPyObjectOwned;
 use pyo3::exceptions::PyValueError;
@@ -153,6 +153,7 @@ trait NameOf {
 by_name!(TouchdownRule { "shin_spring" => ShinSpring, "shin_spring_near_ground" => ShinSpringNearGround });
 by_name!(SlipOrigin { "base" => Base, "centre_of_mass" => CentreOfMass });
 by_name!(HipYawInStance { "action" => Action, "neutral" => Neutral });
+by_name!(FlightResidual { "stepped" => Stepped, "ramped" => Ramped });
 by_name!(RewardForm { "sum" => Sum, "velocity_gated" => VelocityGated });
 by_name!(Law { "melp" => Melp, "raibert" => Raibert, "slip" => Slip });
 
@@ -220,7 +221,7 @@ macro_rules! from_dict {
 }
 
 from_dict!(defaults ControllerConfig {
-    law, control_dt, torque_scale_p, torque_scale_v, foot_scale, foot_offset, flight_foot_lift,
+    law, control_dt, torque_scale_p, torque_scale_v, foot_scale, foot_offset, flight_foot_lift, flight_residual,
     ankle_offset, leg_kp, leg_kd, hip_yaw_gains, hip_yaw_in_stance, toe_gains, arm_gains, stiffness_scale, stiffness_bounds,
     command_acceleration, observation_speed_gains, velocity_trim_gain, velocity_trim_limits, initial_stiffness, jump_height, touchdown_rule, touchdown_deflection, touchdown_clearance,
     sustained_deflection, sustained_time, liftoff_deflection, airborne_sole_speed, airborne_time,
@@ -281,7 +282,7 @@ to_dict!(ControllerConfig {
     jump_height, touchdown_deflection,
     touchdown_clearance, sustained_deflection, sustained_time, liftoff_deflection, airborne_sole_speed,
     airborne_time, min_phase_time, reference_dt, reward_weights, flight_reward, max_tilt, min_height;
-    named law, hip_yaw_in_stance, touchdown_rule, slip_origin, reward_form;
+    named law, flight_residual, hip_yaw_in_stance, touchdown_rule, slip_origin, reward_form;
     nested raibert, slip_tracking,
 });
 to_dict!(BalanceConfig {

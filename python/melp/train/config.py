@@ -37,7 +37,12 @@ from melp._core import (
     OBSERVATION_NAMES,
 )
 from melp.digit.controller import DEFAULT_CONFIG as DEFAULT_CONTROLLER
-from melp.digit.controller import HIP_YAW_IN_STANCE, REWARD_FORMS, controller_config
+from melp.digit.controller import (
+    FLIGHT_RESIDUALS,
+    HIP_YAW_IN_STANCE,
+    REWARD_FORMS,
+    controller_config,
+)
 from melp.digit.terrain import TERRAINS
 
 DEFAULT_CONFIG_PATH = Path(__file__).with_name("default.toml")
@@ -47,7 +52,7 @@ MASK_NAMES = ("physical", "warm_start")
 BACKENDS = ("local", "ray")
 CONTROL_DT: float = DEFAULT_CONTROLLER["control_dt"]  # s, the control period training uses
 CONTROLLER_KEYS = ("hip_yaw_in_stance", "command_acceleration", "flight_foot_lift",
-                   "leg_kp", "leg_kd", "jump_height", "observation_speed_gains",
+                   "flight_residual", "leg_kp", "leg_kd", "jump_height", "observation_speed_gains",
                    "velocity_trim_gain", "velocity_trim_limits")  # fmt: skip
 """The keys that are controller options, recorded in a run's policy files when not the default."""
 
@@ -102,6 +107,7 @@ class TrainConfig:
     hip_yaw_in_stance: str
     command_acceleration: float
     flight_foot_lift: float
+    flight_residual: str
     leg_kp: tuple[float, float, float]
     leg_kd: tuple[float, float, float]
     jump_height: tuple[float, float]
@@ -173,6 +179,8 @@ class TrainConfig:
              f"in [0, {MAX_COMMAND_ACCELERATION:g}] m/s^2 (0: none)")  # fmt: skip
         need(0.0 <= self.flight_foot_lift <= MAX_FLIGHT_FOOT_LIFT, "flight_foot_lift",
              f"in [0, {MAX_FLIGHT_FOOT_LIFT:g}] m (0: none)")  # fmt: skip
+        need(self.flight_residual in FLIGHT_RESIDUALS, "flight_residual",
+             f"one of {FLIGHT_RESIDUALS}")  # fmt: skip
         for name in ("leg_kp", "leg_kd"):
             need(all(g > 0 for g in getattr(self, name)), name,
                  "three numbers > 0 (hip roll, hip pitch, knee)")  # fmt: skip
