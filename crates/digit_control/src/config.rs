@@ -117,9 +117,9 @@ pub enum FlightResidual {
     Stepped,
     /// Swept in with the straight line: the target x goes from the liftoff
     /// position to `S_xf x_f + S_xf' x_f'` over the planned flight time,
-    /// so it starts where the foot is and the foot rises before it moves
-    /// forward (the toe then clears a riser that the stepped residual
-    /// pushes against). Past the planned touchdown it is eq. (10)'s.
+    /// so it starts where the foot is instead of a residual away (the
+    /// stepped target can drive a toe that is still at a step's riser
+    /// into it). Past the planned touchdown it is eq. (10)'s.
     Ramped,
 }
 

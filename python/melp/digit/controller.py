@@ -43,7 +43,7 @@ FLIGHT_RESIDUALS = ("stepped", "ramped")
 """Values of the option ``flight_residual``, how the flight's foot target brings in
 the placement residual ``S_xf' x_f'`` of eq. (10): ``stepped``, added whole from the
 liftoff on (the paper's, the default), or ``ramped``, swept in along the straight line
-from the liftoff position, so that the foot rises before it moves forward."""
+from the liftoff position, so that the target starts where the foot is."""
 REWARD_FORMS = ("sum", "velocity_gated")
 """Values of the option ``reward_form``: how the reward combines eq. (13)'s kernels,
 ``sum`` (the paper's, the default) or ``velocity_gated`` (reward shaping: the attitude
