@@ -301,7 +301,7 @@ mod tests {
 
     /// The phase and controls of 400 control steps from a standing start,
     /// thrown upward so that it flies, under `config` and a fixed action with
-    /// `foot_x` (9), `foot_x_residual` (10) and `foot_y` (11) set.
+    /// `foot_x` (9), `foot_x_residual` (10) and `foot_y_residual` (11) set.
     fn flight_controls(config: ControllerConfig) -> Vec<(Phase, Vec<f64>)> {
         let mut c = crate::testing::controller_with(config, 1);
         let (q, mut v) = standing();
