@@ -3,6 +3,8 @@ the flights' pitch change it explains."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -15,6 +17,7 @@ from melp.digit.momentum import (
     episode_flights,
     fit_pitch_change,
     flight_pitch,
+    limb_momentum,
     main,
 )
 
@@ -40,13 +43,49 @@ def test_the_angular_momentum_is_conserved_in_free_fall_and_zero_at_rest(model) 
     assert np.allclose(after, before, atol=1e-3 * np.linalg.norm(before)), (before, after)
 
 
+def test_the_parts_momenta_sum_to_the_robots_and_are_their_bodies(model) -> None:
+    """Against a sum over the bodies, each m (r - c) x (v - v_c) + I w about the
+    robot's centre of mass c, from MuJoCo's body velocities."""
+    data = mujoco.MjData(model)
+    mujoco.mj_resetData(model, data)
+    rng = np.random.default_rng(2)
+    data.qvel[:] = rng.normal(0.0, 0.7, model.nv)
+    shares = limb_momentum(model, data.qpos, data.qvel)
+    assert list(shares) == ["torso", "arms", "legs"]
+    assert np.allclose(sum(shares.values()), angular_momentum(model, data.qpos, data.qvel))
+    mujoco.mj_forward(model, data)
+    bodies = range(1, model.nbody)
+    mass = model.body_mass[1:].sum()
+    com = sum(model.body_mass[b] * data.xipos[b] for b in bodies) / mass
+    velocity = np.zeros(6)
+    velocities = {}
+    for b in bodies:
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, b, velocity, 0)
+        velocities[b] = velocity.copy()  # (angular, linear) at the body's centre of mass
+    com_velocity = sum(model.body_mass[b] * velocities[b][3:] for b in bodies) / mass
+
+    def own(b: int) -> np.ndarray:
+        frame = data.ximat[b].reshape(3, 3)
+        inertia = frame @ np.diag(model.body_inertia[b]) @ frame.T
+        return (model.body_mass[b] * np.cross(data.xipos[b] - com, velocities[b][3:] - com_velocity)
+                + inertia @ velocities[b][:3])  # fmt: skip
+
+    names = {b: model.body(b).name for b in bodies}
+    arms = [b for b in bodies if any(k in names[b] for k in ("shoulder", "elbow", "hand"))]
+    legs = [b for b in bodies if b not in arms and names[b] != "base"]
+    assert np.linalg.norm(shares["legs"]) > 0.1
+    for part, members in (("arms", arms), ("legs", legs), ("torso", [model.body("base").id])):
+        assert np.allclose(shares[part], sum(own(b) for b in members), atol=1e-9), part
+
+
 def test_bad_states_are_refused_by_name(model) -> None:
     qpos, qvel = model.qpos0.copy(), np.zeros(model.nv)
     bad = [(np.zeros(3), qvel, "shapes"), (qpos, np.zeros(2), "shapes"),
            (np.full(model.nq, np.nan), qvel, "finite")]  # fmt: skip
     for bad_qpos, bad_qvel, message in bad:
-        with pytest.raises(ValueError, match=message):
-            angular_momentum(model, bad_qpos, bad_qvel)
+        for measure in (angular_momentum, limb_momentum):
+            with pytest.raises(ValueError, match=message):
+                measure(model, bad_qpos, bad_qvel)
 
 
 def test_flights_are_the_spells_without_a_sole_on_the_ground(model) -> None:
@@ -63,6 +102,8 @@ def test_flights_are_the_spells_without_a_sole_on_the_ground(model) -> None:
     flights = flight_pitch(logs, model, dt)
     assert np.allclose(flights.start_s, [1.2]) and np.allclose(flights.duration_s, [0.2])
     assert np.allclose(flights.pitch_momentum, 0.0) and np.allclose(flights.pitch_change_deg, 0.0)
+    assert np.allclose(flights.liftoff_leg_momentum, 0.0)
+    assert np.allclose(flights.landing_leg_momentum, 0.0)
     with pytest.raises(ValueError, match="log=True"):
         flight_pitch({"qpos": qpos}, model, dt)
     with pytest.raises(ValueError, match="sim"):
@@ -73,14 +114,14 @@ def test_the_fit_recovers_a_known_law_and_needs_four_flights() -> None:
     rng = np.random.default_rng(1)
     duration, momentum = rng.uniform(0.15, 0.3, 12), rng.uniform(-3.0, 1.0, 12)
     change = 30.0 * momentum * duration + 80.0 * duration - 17.0
-    flights = Flights(np.arange(12.0), duration, momentum, np.zeros(12), change)
+    flights = Flights(np.arange(12.0), duration, momentum, np.zeros(12), change, *np.zeros((2, 12)))
     fit = fit_pitch_change(flights)
     assert (fit.flights, round(fit.per_momentum, 6), round(fit.per_second, 6)) == (12, 30.0, 80.0)
     assert fit.offset == pytest.approx(-17.0) and fit.r_squared == pytest.approx(1.0)
     assert 0.0 < fit.r_squared_momentum < 1.0
     with pytest.raises(ValueError, match="at least 4 flights"):
-        fit_pitch_change(Flights(*(a[:3] for a in (np.arange(12.0), duration, momentum,
-                                                   np.zeros(12), change))))  # fmt: skip
+        fit_pitch_change(Flights(*(np.asarray(getattr(flights, f.name))[:3]
+                                   for f in dataclasses.fields(Flights))))  # fmt: skip
 
 
 @pytest.mark.parametrize(

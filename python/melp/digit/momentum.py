@@ -1,9 +1,11 @@
 """The robot's whole-body angular momentum, from MuJoCo, and how much of the
 torso's pitch in flight it sets.
 
-    from melp.digit.momentum import Flights, angular_momentum, episode_flights, fit_pitch_change
+    from melp.digit.momentum import (Flights, angular_momentum, episode_flights,
+                                     fit_pitch_change, limb_momentum)
 
     momentum = angular_momentum(model, qpos, qvel)   # (3,) N m s, world axes, about the CoM
+    shares = limb_momentum(model, qpos, qvel)        # {"torso", "arms", "legs"}: they sum to it
     flights = flight_pitch(result.logs, model, dt)   # after BatchRollout.run(log=True)
     episodes = episode_flights([0.0, 0.2], seconds=15.0, controller="trained")
     fit = fit_pitch_change(Flights.concatenate([f for f, _ in episodes]))
@@ -25,6 +27,12 @@ Rules that matter:
   heading frame of the torso then (``pitch_momentum``: about the heading
   frame's y axis, the axis the torso pitches about, positive nose down as
   the pitch).
+* :func:`limb_momentum` splits it among the robot's parts (:data:`LIMBS`):
+  the base body (``torso``), both arms and both legs (each the subtree of its
+  first link), each about the whole robot's centre of mass, so that the three
+  sum to :func:`angular_momentum`. Each flight records the legs' share at its
+  first and last step. The total being conserved in flight, what the legs'
+  share gains the torso and arms lose.
 * :func:`fit_pitch_change` regresses each flight's torso pitch change on the
   angular momentum times the flight's duration (the rotation a rigid robot
   would make) and on the duration (the legs' swing, whatever the momentum),
@@ -32,7 +40,8 @@ Rules that matter:
 
 ``python -m melp.digit.momentum [--controller trained] [--commands 0,0.1,0.2]
 [--seconds 15]`` prints, per heading velocity, the flights' angular momentum at
-liftoff and the torso's pitch change over them, and the fit over all flights.
+liftoff and the torso's pitch change over them, the legs' share of it at
+liftoff and at the flight's last step, and the fit over all flights.
 """
 
 from __future__ import annotations
@@ -44,14 +53,53 @@ import sys
 import mujoco
 import numpy as np
 
+from . import figures
 from .contacts import diagnostic_parser, flight_spells, run_diagnostic
-from .model import BASE_BODY
+from .model import BASE_BODY, SIDES
+
+LIMBS = ("torso", "arms", "legs")
+"""The parts of :func:`limb_momentum`: the base body, both arms, both legs."""
+_LIMB_ROOTS = {"arms": figures.LEFT_ARM[0].name, "legs": figures.LEFT_LEG[0].name}
 
 
 def angular_momentum(model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
     """(3,) N m s: the angular momentum of the robot (the subtree of the body
     ``base``) about its centre of mass, world axes, at ``qpos`` (nq,) and
     ``qvel`` (nv,)."""
+    data, base = _subtree_state(model, qpos, qvel)
+    return data.subtree_angmom[base].copy()
+
+
+def limb_momentum(model: mujoco.MjModel, qpos: np.ndarray,
+                  qvel: np.ndarray) -> dict[str, np.ndarray]:  # fmt: skip
+    """Per part of :data:`LIMBS`, its angular momentum (3,) N m s about the
+    whole robot's centre of mass, world axes, at ``qpos`` (nq,) and ``qvel``
+    (nv,): a subtree's own (MuJoCo's ``subtree_angmom``, about its centre of
+    mass) plus its mass times its centre of mass's position × velocity
+    relative to the robot's. The torso's is the rest, so the parts sum to
+    :func:`angular_momentum`."""
+    data, base = _subtree_state(model, qpos, qvel)
+    com, velocity = data.subtree_com[base], data.subtree_linvel[base]
+    shares = {}
+    for limb, root in _LIMB_ROOTS.items():
+        shares[limb] = np.zeros(3)
+        for side in SIDES:
+            try:
+                body = model.body(f"{side}-{root}").id
+            except KeyError:
+                raise ValueError(f"the model has no body {side}-{root!r}") from None
+            offset = data.subtree_com[body] - com
+            relative = data.subtree_linvel[body] - velocity
+            mass = model.body_subtreemass[body]
+            shares[limb] += data.subtree_angmom[body] + mass * np.cross(offset, relative)
+    shares["torso"] = data.subtree_angmom[base] - shares["arms"] - shares["legs"]
+    return {limb: shares[limb] for limb in LIMBS}
+
+
+def _subtree_state(model: mujoco.MjModel, qpos: np.ndarray,
+                   qvel: np.ndarray) -> tuple[mujoco.MjData, int]:  # fmt: skip
+    """A private ``MjData`` at ``qpos``, ``qvel`` with MuJoCo's subtree
+    momenta computed, and the id of the body ``base``."""
     qpos, qvel = np.asarray(qpos, dtype=np.float64), np.asarray(qvel, dtype=np.float64)
     if qpos.shape != (model.nq,) or qvel.shape != (model.nv,):
         raise ValueError(f"qpos and qvel must have shapes ({model.nq},) and ({model.nv},), "
@@ -66,7 +114,7 @@ def angular_momentum(model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarray) 
     data.qpos[:], data.qvel[:] = qpos, qvel
     mujoco.mj_forward(model, data)
     mujoco.mj_subtreeVel(model, data)
-    return data.subtree_angmom[base].copy()
+    return data, base
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,6 +128,10 @@ class Flights:
     """Angular momentum at liftoff about the torso's heading-frame y axis (N m s)."""
     liftoff_pitch_deg: np.ndarray
     touchdown_pitch_deg: np.ndarray
+    liftoff_leg_momentum: np.ndarray
+    """The legs' share of it (:func:`limb_momentum`) at the flight's first step (N m s)."""
+    landing_leg_momentum: np.ndarray
+    """The legs' share at the flight's last step, about that step's heading y axis (N m s)."""
 
     @property
     def pitch_change_deg(self) -> np.ndarray:
@@ -115,13 +167,22 @@ def flight_pitch(logs: dict, model: mujoco.MjModel, dt: float, sim: int = 0,
     for start, end in zip(*flight_spells(touching, round(min_flight_s / dt)), strict=True):
         if start * dt < settle_s:
             continue
-        momentum = angular_momentum(model, qpos[start], qvel[start])
-        yaw = attitude[start, 2]
-        pitch_axis = -math.sin(yaw) * momentum[0] + math.cos(yaw) * momentum[1]
-        rows.append((start * dt, (end - start) * dt, pitch_axis,
-                     math.degrees(attitude[start, 1]), math.degrees(attitude[end, 1])))  # fmt: skip
-    columns = np.array(rows, dtype=np.float64).reshape(-1, 5).T
-    return Flights(*columns)
+        first, last = (_pitch_shares(model, qpos[step], qvel[step], attitude[step, 2])
+                       for step in (start, end - 1))  # fmt: skip
+        rows.append((start * dt, (end - start) * dt, first["robot"],
+                     math.degrees(attitude[start, 1]), math.degrees(attitude[end, 1]),
+                     first["legs"], last["legs"]))  # fmt: skip
+    fields = len(dataclasses.fields(Flights))
+    return Flights(*np.array(rows, dtype=np.float64).reshape(-1, fields).T)
+
+
+def _pitch_shares(model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarray,
+                  yaw: float) -> dict[str, float]:  # fmt: skip
+    """:func:`limb_momentum` and the whole robot's (``robot``) about the y axis
+    of the heading frame of ``yaw`` (rad), N m s."""
+    shares = limb_momentum(model, qpos, qvel)
+    shares["robot"] = sum(shares.values())
+    return {part: -math.sin(yaw) * v[0] + math.cos(yaw) * v[1] for part, v in shares.items()}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -179,14 +240,17 @@ def flight_pitch_table(commands: list[float], seconds: float, controller: str = 
     :func:`fit_pitch_change` over all their flights."""
     rows = ["| command (m/s) | flights | survived (s) | duration (s) "
             "| angular momentum at liftoff (N m s) | pitch at touchdown (deg) "
-            "| pitch change (deg) |",
-            "|---|---|---|---|---|---|---|"]  # fmt: skip
+            "| pitch change (deg) | legs' share at liftoff (N m s) "
+            "| legs' share at the last flight step (N m s) |",
+            "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     span = lambda a, f="+.2f": f"{a.min():{f}} … {a.max():{f}}" if a.size else "–"  # noqa: E731
     episodes = episode_flights(commands, seconds, controller)
     for command, (f, survived) in zip(commands, episodes, strict=True):
         rows.append(f"| {command:.2f} | {len(f.duration_s)} | {survived:.2f} "
                     f"| {span(f.duration_s, '.3f')} | {span(f.pitch_momentum)} "
-                    f"| {span(f.touchdown_pitch_deg)} | {span(f.pitch_change_deg)} |")  # fmt: skip
+                    f"| {span(f.touchdown_pitch_deg)} | {span(f.pitch_change_deg)} "
+                    f"| {span(f.liftoff_leg_momentum)} "
+                    f"| {span(f.landing_leg_momentum)} |")  # fmt: skip
     flights = Flights.concatenate([f for f, _ in episodes])
     try:
         fit = fit_pitch_change(flights)
