@@ -242,6 +242,20 @@ def flight_spells(contact: np.ndarray, min_flight: int) -> tuple[np.ndarray, np.
     return starts[long], ends[long]
 
 
+def check_logs(logs: dict, keys: tuple[str, ...], dt: float, sim: int) -> None:
+    """ValueError unless ``logs`` (of ``BatchRollout.run(log=True)``) hold
+    ``keys``, ``dt`` is a positive number of seconds and ``sim`` one of their
+    simulations."""
+    missing = sorted(set(keys) - set(logs))
+    if missing:
+        raise ValueError(f"logs lack {missing}: pass the logs of BatchRollout.run(log=True)")
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive number of seconds, got {dt}")
+    nsim = np.shape(logs[keys[0]])[1]
+    if not 0 <= sim < nsim:
+        raise ValueError(f"sim must be in [0, {nsim}), got {sim}")
+
+
 def _landings(contact: np.ndarray, min_flight: int) -> np.ndarray:
     """Steps of first contact after a spell of at least ``min_flight`` steps
     without contact."""

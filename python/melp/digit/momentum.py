@@ -54,7 +54,7 @@ import mujoco
 import numpy as np
 
 from . import figures
-from .contacts import diagnostic_parser, flight_spells, run_diagnostic
+from .contacts import check_logs, diagnostic_parser, flight_spells, run_diagnostic
 from .model import BASE_BODY, SIDES
 
 LIMBS = ("torso", "arms", "legs")
@@ -151,14 +151,7 @@ def flight_pitch(logs: dict, model: mujoco.MjModel, dt: float, sim: int = 0,
     ``logs`` (its first ``length`` control steps of ``dt`` s; default: all)."""
     from melp.eval.trials import attitude_from_quaternion
 
-    missing = sorted({"qpos", "qvel", "foot_contact"} - set(logs))
-    if missing:
-        raise ValueError(f"logs lack {missing}: pass the logs of BatchRollout.run(log=True)")
-    if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a positive number of seconds, got {dt}")
-    nsim = np.shape(logs["qpos"])[1]
-    if not 0 <= sim < nsim:
-        raise ValueError(f"sim must be in [0, {nsim}), got {sim}")
+    check_logs(logs, ("qpos", "qvel", "foot_contact"), dt, sim)
 
     qpos, qvel = logs["qpos"][:length, sim], logs["qvel"][:length, sim]
     touching = np.asarray(logs["foot_contact"][:length, sim]).any(axis=1)

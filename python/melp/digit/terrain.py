@@ -34,6 +34,8 @@ STEP_COUNT = 30
 STEP_START = 0.5  # m ahead of the origin
 STEP_TOP_LENGTH = 10.0  # m the last step's top runs on past its 0.4 m tread
 STEPS_END = STEP_START + STEP_COUNT * STEP_DEPTH + STEP_TOP_LENGTH  # m, the top's far end
+STEP_RISERS = tuple(STEP_START + k * STEP_DEPTH for k in range(STEP_COUNT))
+"""x (m) of each riser of ``steps``, the first at ``STEP_START``."""
 ROUGH_EXTENT = 10.0  # m, half-size of the rough patch
 ROUGH_CELLS = 200  # per side
 ROUGH_FLAT_RADIUS = 0.5  # m

@@ -157,6 +157,16 @@ class _Recorder:
         self.k += 1
 
 
+def initial_qvels(rollout: BatchRollout, seeds: Sequence[int]) -> np.ndarray:
+    """(len(seeds), nv): the starting velocities of trials of ``seeds`` in
+    ``rollout``: the standing state's, the base given a horizontal velocity
+    ~ N(0, :data:`INITIAL_SPEED_STD`²) m/s per axis from
+    ``numpy.random.default_rng(seed)``."""
+    return rollout.world.initial_qvels(
+        [np.random.default_rng(seed).normal(0.0, INITIAL_SPEED_STD, 2) for seed in seeds]
+    )
+
+
 def _progress(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
@@ -242,9 +252,7 @@ def _run_batch(
     rollout = BatchRollout(nsim=n, **options)
     steps = rollout.world.max_steps
     recorder = _Recorder(rollout, steps)
-    qvel = rollout.world.initial_qvels(
-        [np.random.default_rng(t.seed).normal(0.0, INITIAL_SPEED_STD, 2) for t in trials]
-    )
+    qvel = initial_qvels(rollout, [t.seed for t in trials])
     result = rollout.run(
         **controller.run_arguments(n),
         commands=[t.command for t in trials],

@@ -1,0 +1,185 @@
+"""Where the soles land on the ``steps`` terrain, from MuJoCo's state: at each
+touchdown, each sole's heel and toe against the risers.
+
+    from melp.digit.footholds import Footholds, episode_footholds, footholds, footholds_table
+
+    holds = footholds(result.logs, model, dt, sim=0)   # after BatchRollout.run(log=True)
+    holds.toe_at_riser                                 # (touchdowns,) bool
+    episodes = episode_footholds([0.1], [0, 1, 2], seconds=30.0, step_height=0.04)
+    print(footholds_table([0.1], [0, 1, 2], seconds=30.0, step_height=0.04))
+
+Rules that matter:
+
+* A touchdown is the first step with a sole touching the ground after a
+  spell of at least ``min_flight_s`` with none (MuJoCo's contacts, the
+  rollout's ``foot_contact`` log, as in :mod:`melp.digit.contacts`).
+* A sole's heel and toe are the smallest and largest world x of its four
+  corners (:func:`melp.digit.model.sole_corners`) at that step; the robot
+  climbs along +x, the risers standing at :data:`melp.digit.terrain.STEP_RISERS`.
+* A sole lands *across a riser* when a riser's x lies between its heel and
+  toe: part of it on the tread below, part on the step's corner. Its toe
+  lands *at a riser* when the next riser ahead of it is at most
+  :data:`RISER_CONTACT_M` away: in the next flight that toe starts against
+  the riser.
+* The episodes are :mod:`melp.eval`'s step trials: the terrain ``steps`` of
+  ``step_height``, a heading command, and seed ``s`` with its initial speed
+  (:func:`melp.eval.trials.initial_qvels`), so that a row is the trial that
+  ``max_step_height_m`` runs at that height and seed.
+
+``python -m melp.digit.footholds [--controller trained] [--commands 0.1]
+[--seeds 0,1,2] [--step-height 0.04] [--seconds 30]`` prints, per command and
+seed, how long the robot hopped, how many risers it passed, and how many of
+its touchdowns landed a sole across a riser or a toe at one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+
+import mujoco
+import numpy as np
+
+from .contacts import check_logs, diagnostic_parser, flight_spells, run_diagnostic
+from .model import FOOT_BODIES, SIDES, sole_corners
+from .terrain import STEP_RISERS
+
+RISER_CONTACT_M = 0.01
+"""A toe this close behind a riser (m) at a touchdown lands *at* it."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Footholds:
+    """The touchdowns of one episode; per touchdown, and per sole (left, right)."""
+
+    time_s: np.ndarray
+    """(n,) when each touchdown happens (s from the episode's start)."""
+    heel_x: np.ndarray
+    """(n, 2) the sole's rearmost x (m, world)."""
+    toe_x: np.ndarray
+    """(n, 2) the sole's foremost x (m, world)."""
+
+    @property
+    def riser_gap_m(self) -> np.ndarray:
+        """(n, 2) from the toe to the next riser ahead of it (m; inf past the last)."""
+        risers = np.asarray(STEP_RISERS)
+        ahead = np.searchsorted(risers, self.toe_x, side="left")
+        gap = np.full(self.toe_x.shape, np.inf)
+        inside = ahead < len(risers)
+        gap[inside] = risers[ahead[inside]] - self.toe_x[inside]
+        return gap
+
+    @property
+    def across_riser(self) -> np.ndarray:
+        """(n,) bool: a sole lands with a riser between its heel and toe."""
+        risers = np.asarray(STEP_RISERS)
+        below_toe = np.searchsorted(risers, self.toe_x, side="left")
+        below_heel = np.searchsorted(risers, self.heel_x, side="right")
+        return (below_toe > below_heel).any(axis=1)
+
+    @property
+    def toe_at_riser(self) -> np.ndarray:
+        """(n,) bool: a toe lands within :data:`RISER_CONTACT_M` behind a riser."""
+        return (self.riser_gap_m <= RISER_CONTACT_M).any(axis=1)
+
+    @property
+    def risers_passed(self) -> int:
+        """The risers behind both heels at the last touchdown (0 with none)."""
+        if not len(self.time_s):
+            return 0
+        return int(np.searchsorted(np.asarray(STEP_RISERS), self.heel_x[-1].min(), side="right"))
+
+
+def footholds(logs: dict, model: mujoco.MjModel, dt: float, sim: int = 0,
+              length: int | None = None, min_flight_s: float = 0.05) -> Footholds:  # fmt: skip
+    """The touchdowns of simulation ``sim`` of a ``BatchRollout.run(log=True)``'s
+    ``logs`` (its first ``length`` control steps of ``dt`` s; default: all)."""
+    check_logs(logs, ("qpos", "foot_contact"), dt, sim)
+
+    qpos = logs["qpos"][:length, sim]
+    touching = np.asarray(logs["foot_contact"][:length, sim]).any(axis=1)
+    _, landings = flight_spells(touching, round(min_flight_s / dt))
+    data = mujoco.MjData(model)
+    feet = [model.body(FOOT_BODIES[side]).id for side in SIDES]
+    corners = [sole_corners(side) for side in SIDES]
+    heel, toe = np.zeros((len(landings), 2)), np.zeros((len(landings), 2))
+    for row, step in enumerate(landings):
+        data.qpos[:] = qpos[step]
+        mujoco.mj_kinematics(model, data)
+        for k, (foot, corner) in enumerate(zip(feet, corners, strict=True)):
+            x = (data.xpos[foot] + corner @ data.xmat[foot].reshape(3, 3).T)[:, 0]
+            heel[row, k], toe[row, k] = x.min(), x.max()
+    return Footholds(landings * dt, heel, toe)
+
+
+def episode_footholds(commands: list[float], seeds: list[int], seconds: float,
+                      step_height: float,
+                      controller: str = "trained") -> list[tuple[Footholds, float]]:  # fmt: skip
+    """The touchdowns of ``controller`` (a name or policy file of
+    :func:`melp.eval.controllers.resolve_controller`) and the seconds it
+    survived, per heading velocity (m/s) and seed, in that order: one batched
+    rollout of ``seconds`` on ``steps`` of ``step_height`` (m)."""
+    from melp.eval.controllers import resolve_controller
+    from melp.eval.trials import initial_qvels
+    from melp.rollout import BatchRollout
+
+    chosen = resolve_controller(controller)
+    runs = [(command, seed) for command in commands for seed in seeds]
+    world = {"max_seconds": seconds, "terrain": "steps", "step_height": step_height}
+    rollout = BatchRollout(nsim=len(runs), **chosen.world_options(world))
+    result = rollout.run(**chosen.run_arguments(len(runs)),
+                         commands=[(command, 0.0, 0.0) for command, _ in runs],
+                         seeds=[seed for _, seed in runs],
+                         initial_qvel=initial_qvels(rollout, [seed for _, seed in runs]),
+                         log=True)  # fmt: skip
+    model, dt = rollout.world.model, rollout.world.control_dt
+    lengths = [int(length) for length in result.lengths]
+    return [(footholds(result.logs, model, dt, sim=b, length=length), length * dt)
+            for b, length in enumerate(lengths)]  # fmt: skip
+
+
+def footholds_table(commands: list[float], seeds: list[int], seconds: float,
+                    step_height: float, controller: str = "trained") -> str:  # fmt: skip
+    """A Markdown table of :func:`episode_footholds`."""
+    rows = [f"steps of {step_height:.3f} m, risers at x = {STEP_RISERS[0]:.1f} m + "
+            f"{STEP_RISERS[1] - STEP_RISERS[0]:.1f} m k", "",
+            "| command (m/s) | seed | survived (s) | risers passed | touchdowns "
+            "| a sole across a riser | a toe at a riser | the last toes at a riser (s) |",
+            "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    episodes = episode_footholds(commands, seeds, seconds, step_height, controller)
+    runs = [(command, seed) for command in commands for seed in seeds]
+    for (command, seed), (holds, survived) in zip(runs, episodes, strict=True):
+        last = ", ".join(f"{t:.2f}" for t in holds.time_s[holds.toe_at_riser][-3:]) or "–"
+        rows.append(f"| {command:.2f} | {seed} | {survived:.2f} | {holds.risers_passed} "
+                    f"| {len(holds.time_s)} | {int(holds.across_riser.sum())} "
+                    f"| {int(holds.toe_at_riser.sum())} | {last} |")  # fmt: skip
+    rows += ["", f"a toe at a riser: within {RISER_CONTACT_M * 100:.0f} cm behind it at the "
+                 "touchdown (MuJoCo's soles and contacts)"]  # fmt: skip
+    return "\n".join(rows)
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        seeds = [int(v) for v in text.split(",")]
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0:
+        raise ValueError(f"--seeds must be non-negative integers separated by commas, got {text!r}")
+    return seeds
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = diagnostic_parser("python -m melp.digit.footholds",
+                               "Where the soles land against the risers of the steps terrain.",
+                               "0.1", "trained")  # fmt: skip
+    parser.set_defaults(seconds=30.0)
+    parser.add_argument("--seeds", default="0,1,2",
+                        help="episode seeds, as melp.eval's (default: %(default)s)")  # fmt: skip
+    parser.add_argument("--step-height", type=float, default=0.04,
+                        help="the steps' height, m (default: %(default)s)")  # fmt: skip
+    return run_diagnostic(parser, argv, lambda args, commands: footholds_table(
+        commands, _seeds(args.seeds), args.seconds, args.step_height, args.controller))  # fmt: skip
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""Tests of melp.digit.footholds: where the soles land against the risers of
+the steps terrain, from MuJoCo's state."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from melp.digit import load_model, standing_state
+from melp.digit.footholds import Footholds, footholds, main
+from melp.digit.terrain import STEP_RISERS
+from melp.eval.controllers import resolve_controller
+from melp.eval.trials import Trial, run_trials
+
+
+def test_a_sole_across_a_riser_a_toe_at_one_and_the_risers_passed() -> None:
+    assert STEP_RISERS[:3] == pytest.approx((0.5, 0.9, 1.3))
+    holds = Footholds(
+        time_s=np.array([1.0, 1.3, 1.6, 1.9]),
+        heel_x=np.array([[0.26, 0.20], [0.40, 0.30], [0.55, 0.95], [11.9, 12.0]]),
+        toe_x=np.array([[0.495, 0.435], [0.635, 0.50], [0.785, 1.185], [12.135, 12.235]]),
+    )
+    assert holds.riser_gap_m[0] == pytest.approx([0.005, 0.065])
+    assert holds.riser_gap_m[1, 1] == 0.0  # the toe right at the riser
+    assert np.isinf(holds.riser_gap_m[3]).all()  # past the last riser (12.1 m)
+    assert holds.toe_at_riser.tolist() == [True, True, False, False]
+    # The left sole of the second touchdown lies across 0.5 m; a toe at it is not across.
+    assert holds.across_riser.tolist() == [False, True, False, True]
+    assert holds.risers_passed == 29  # the rearmost heel at 11.9 m, before the last riser
+    first_three = Footholds(holds.time_s[:3], holds.heel_x[:3], holds.toe_x[:3])
+    assert first_three.risers_passed == 1  # the heels at 0.55 and 0.95 m
+    assert Footholds(np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2))).risers_passed == 0
+
+
+def test_touchdowns_are_first_contacts_after_a_flight_and_soles_are_their_corners() -> None:
+    model = load_model()
+    qpos, _ = standing_state(model)
+    steps, dt = 1000, 1e-3
+    contact = np.ones((steps, 1, 2), dtype=bool)
+    contact[200:400] = False  # a flight of 0.2 s, landing at 0.4 s
+    contact[600:620] = False  # shorter than min_flight_s
+    contact[700:800, :, 1] = False  # one sole still touching: no flight
+    logs = {"qpos": np.tile(qpos, (steps, 1, 1)), "foot_contact": contact}
+    holds = footholds(logs, model, dt)
+    assert holds.time_s == pytest.approx([0.4])
+    # Standing at the origin, each sole lies flat, 0.235 m long, around the base.
+    assert (holds.toe_x - holds.heel_x)[0] == pytest.approx([0.235, 0.235], abs=0.01)
+    assert (holds.heel_x < 0.0).all() and (holds.toe_x > 0.0).all()
+    for bad, message in [({"qpos": logs["qpos"]}, "log=True"), (logs, "sim")]:
+        with pytest.raises(ValueError, match=message):
+            footholds(bad, model, dt, sim=1)
+    with pytest.raises(ValueError, match="dt"):
+        footholds(logs, model, 0.0)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [(["--seeds", "1,x"], "--seeds"), (["--seeds", "-1"], "--seeds"),
+     (["--step-height", "0"], "step_height"), (["--step-height", "nan"], "step_height"),
+     (["--commands", "fast"], "--commands"), (["--controller", "lava"], "lava")],
+)  # fmt: skip
+def test_the_command_line_answers_bad_input_with_one_line_and_exit_code_2(
+    argv, message, capsys
+) -> None:
+    assert main([*argv, "--seconds", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: ") and message in err, err
+
+
+@pytest.mark.slow
+def test_a_row_is_the_evaluations_step_trial(capsys) -> None:
+    """The shipped policy on 3 cm steps (``melp.eval`` climbs 2 cm): each row
+    survives as long as the evaluation's trial of that seed."""
+    assert main(["--step-height", "0.03", "--seeds", "0,1", "--seconds", "10"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    rows = [line.split("|") for line in out if line.startswith("| 0.10 |")]
+    assert [row[2].strip() for row in rows] == ["0", "1"]
+    trials = [Trial.make((0.1, 0.0, 0.0), {"terrain": "steps", "step_height": 0.03}, "constant", s)
+              for s in (0, 1)]  # fmt: skip
+    records = run_trials(resolve_controller("trained"), trials, 10.0, progress=None)
+    assert [float(row[3]) for row in rows] == [round(r.duration, 2) for r in records]
+    assert all(r.fell for r in records)
+    assert all(int(row[5]) > 0 and int(row[4]) >= 2 for row in rows), out  # it meets risers
