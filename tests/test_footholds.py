@@ -57,12 +57,14 @@ def test_touchdowns_are_first_contacts_after_a_flight_and_soles_are_their_corner
     "argv, message",
     [(["--seeds", "1,x"], "--seeds"), (["--seeds", "-1"], "--seeds"),
      (["--step-height", "0"], "step_height"), (["--step-height", "nan"], "step_height"),
-     (["--commands", "fast"], "--commands"), (["--controller", "lava"], "lava")],
+     (["--commands", "fast"], "--commands"), (["--controller", "lava"], "lava"),
+     (["--seconds", "401"], "at most 1200 s"),  # 3 seeds: every step of them is logged
+     (["--commands", "0,0.1", "--seconds", "601"], "at most 1200 s")],
 )  # fmt: skip
 def test_the_command_line_answers_bad_input_with_one_line_and_exit_code_2(
     argv, message, capsys
 ) -> None:
-    assert main([*argv, "--seconds", "1"]) == 2
+    assert main(["--seconds", "1", *argv]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: ") and message in err, err
 

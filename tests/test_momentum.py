@@ -125,8 +125,10 @@ def test_the_fit_recovers_a_known_law_and_needs_four_flights() -> None:
 
 
 @pytest.mark.parametrize(
-    "argv", [["--commands", "fast"], ["--seconds", "0"], ["--controller", "lava"]]
-)
+    "argv",
+    [["--commands", "fast"], ["--seconds", "0"], ["--controller", "lava"],
+     ["--seconds", "401"]],  # 3 commands of 401 s: more than a diagnostic logs
+)  # fmt: skip
 def test_the_command_line_answers_bad_input_with_one_line_and_exit_code_2(argv, capsys) -> None:
     assert main(argv) == 2
     err = capsys.readouterr().err

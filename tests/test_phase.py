@@ -388,6 +388,7 @@ def test_bad_logs_are_value_errors(flight, touching, dt, match) -> None:
         ["--seconds", "-1"],
         ["--controller", "lava"],
         ["--controller", "missing.json"],
+        ["--seconds", "301"],  # 4 commands: more simulated seconds than a diagnostic logs
     ],
 )
 def test_the_command_line_answers_bad_input_with_one_line_and_exit_code_2(argv, capsys) -> None:

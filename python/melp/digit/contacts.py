@@ -342,10 +342,25 @@ def diagnostic_parser(prog: str, description: str, commands: str,
     return parser
 
 
+MAX_LOGGED_SECONDS = 1200.0
+"""The most simulated seconds, summed over its episodes, that a diagnostic
+runs: it logs every control step's state (about 1 kB per step and episode)."""
+
+
+def check_logged_seconds(episodes: int, seconds: float) -> None:
+    """ValueError when ``episodes`` episodes of ``seconds`` each would log more
+    than :data:`MAX_LOGGED_SECONDS`."""
+    if episodes * seconds > MAX_LOGGED_SECONDS:
+        raise ValueError(f"{episodes} episodes of {seconds:g} s are {episodes * seconds:g} "
+                         f"simulated s to log; a diagnostic logs at most "
+                         f"{MAX_LOGGED_SECONDS:g} s")  # fmt: skip
+
+
 def run_diagnostic(parser: argparse.ArgumentParser, argv: list[str] | None,
                    table: Callable[[argparse.Namespace, list[float]], str]) -> int:  # fmt: skip
-    """Prints ``table(args, commands)`` for the parsed ``argv``; bad input (and
-    any ``ValueError`` of the table) is one line on stderr and exit code 2."""
+    """Prints ``table(args, commands)`` for the parsed ``argv``, an episode per
+    command of at most :data:`MAX_LOGGED_SECONDS` in all; bad input (and any
+    ``ValueError`` of the table) is one line on stderr and exit code 2."""
     args = parser.parse_args(argv)
     try:
         commands = [float(v) for v in args.commands.split(",")]
@@ -359,6 +374,7 @@ def run_diagnostic(parser: argparse.ArgumentParser, argv: list[str] | None,
         print(f"error: --seconds must be a positive number, got {args.seconds}", file=sys.stderr)
         return 2
     try:
+        check_logged_seconds(len(commands), args.seconds)
         print(table(args, commands))
     except ValueError as error:
         print(f"error: {str(error).splitlines()[0]}", file=sys.stderr)

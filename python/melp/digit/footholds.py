@@ -40,7 +40,13 @@ import sys
 import mujoco
 import numpy as np
 
-from .contacts import check_logs, diagnostic_parser, flight_spells, run_diagnostic
+from .contacts import (
+    check_logged_seconds,
+    check_logs,
+    diagnostic_parser,
+    flight_spells,
+    run_diagnostic,
+)
 from .model import FOOT_BODIES, SIDES, sole_corners
 from .terrain import STEP_RISERS
 
@@ -118,13 +124,15 @@ def episode_footholds(commands: list[float], seeds: list[int], seconds: float,
     """The touchdowns of ``controller`` (a name or policy file of
     :func:`melp.eval.controllers.resolve_controller`) and the seconds it
     survived, per heading velocity (m/s) and seed, in that order: one batched
-    rollout of ``seconds`` on ``steps`` of ``step_height`` (m)."""
+    rollout of ``seconds`` on ``steps`` of ``step_height`` (m), of at most
+    :data:`melp.digit.contacts.MAX_LOGGED_SECONDS` in all."""
     from melp.eval.controllers import resolve_controller
     from melp.eval.trials import initial_qvels
     from melp.rollout import BatchRollout
 
-    chosen = resolve_controller(controller)
     runs = [(command, seed) for command in commands for seed in seeds]
+    check_logged_seconds(len(runs), seconds)
+    chosen = resolve_controller(controller)
     world = {"max_seconds": seconds, "terrain": "steps", "step_height": step_height}
     rollout = BatchRollout(nsim=len(runs), **chosen.world_options(world))
     result = rollout.run(**chosen.run_arguments(len(runs)),
