@@ -84,10 +84,11 @@ def limb_momentum(model: mujoco.MjModel, qpos: np.ndarray,
     for limb, root in _LIMB_ROOTS.items():
         shares[limb] = np.zeros(3)
         for side in SIDES:
+            name = f"{side}-{root}"
             try:
-                body = model.body(f"{side}-{root}").id
+                body = model.body(name).id
             except KeyError:
-                raise ValueError(f"the model has no body {side}-{root!r}") from None
+                raise ValueError(f"the model has no body {name!r}") from None
             offset = data.subtree_com[body] - com
             relative = data.subtree_linvel[body] - velocity
             mass = model.body_subtreemass[body]
