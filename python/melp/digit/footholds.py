@@ -135,10 +135,10 @@ def episode_footholds(commands: list[float], seeds: list[int], seconds: float,
     chosen = resolve_controller(controller)
     world = {"max_seconds": seconds, "terrain": "steps", "step_height": step_height}
     rollout = BatchRollout(nsim=len(runs), **chosen.world_options(world))
+    run_seeds = [seed for _, seed in runs]
     result = rollout.run(**chosen.run_arguments(len(runs)),
                          commands=[(command, 0.0, 0.0) for command, _ in runs],
-                         seeds=[seed for _, seed in runs],
-                         initial_qvel=initial_qvels(rollout, [seed for _, seed in runs]),
+                         seeds=run_seeds, initial_qvel=initial_qvels(rollout, run_seeds),
                          log=True)  # fmt: skip
     model, dt = rollout.world.model, rollout.world.control_dt
     lengths = [int(length) for length in result.lengths]
