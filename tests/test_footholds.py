@@ -69,6 +69,17 @@ def test_the_command_line_answers_bad_input_with_one_line_and_exit_code_2(
     assert err.count("\n") == 1 and err.startswith("error: ") and message in err, err
 
 
+@pytest.mark.parametrize(
+    "argv", [["--step-height", "abc"], ["--seconds", "soon"], ["--bogus"]]
+)  # fmt: skip
+def test_malformed_options_are_one_line_and_exit_code_2(argv, capsys) -> None:
+    """The parser the melp.digit diagnostics share (as melp.cli's commands)."""
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and err.count("\n") == 1 and "error:" in err, err
+
+
 @pytest.mark.slow
 def test_a_row_is_the_evaluations_step_trial(capsys) -> None:
     """The shipped policy on 3 cm steps (``melp.eval`` climbs 2 cm): each row

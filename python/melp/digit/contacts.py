@@ -61,6 +61,8 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from melp.cli import ArgumentParser
+
 from .model import FOOT_BODIES, SIDES, SPRING_JOINTS
 
 if TYPE_CHECKING:
@@ -330,8 +332,9 @@ def diagnostic_parser(prog: str, description: str, commands: str,
                       controller: str) -> argparse.ArgumentParser:  # fmt: skip
     """The options the diagnostics of ``melp.digit`` share: ``--commands``
     (heading velocities, m/s), ``--seconds`` and ``--controller``, with these
-    defaults; :func:`run_diagnostic` checks them."""
-    parser = argparse.ArgumentParser(prog=prog, description=description)
+    defaults; :func:`run_diagnostic` checks them. A malformed or unknown
+    option is one line on stderr and exit code 2 (:class:`melp.cli.ArgumentParser`)."""
+    parser = ArgumentParser(prog=prog, description=description)
     parser.add_argument("--commands", default=commands,
                         help="heading velocities, m/s (default: %(default)s)")  # fmt: skip
     parser.add_argument("--seconds", type=float, default=15.0,
