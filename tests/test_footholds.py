@@ -51,6 +51,9 @@ def test_touchdowns_are_first_contacts_after_a_flight_and_soles_are_their_corner
             footholds(bad, model, dt, sim=1)
     with pytest.raises(ValueError, match="dt"):
         footholds(logs, model, 0.0)
+    for min_flight_s in (0.0, -0.1, float("nan")):
+        with pytest.raises(ValueError, match="min_flight_s"):
+            footholds(logs, model, dt, min_flight_s=min_flight_s)
 
 
 @pytest.mark.parametrize(

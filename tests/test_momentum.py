@@ -108,6 +108,8 @@ def test_flights_are_the_spells_without_a_sole_on_the_ground(model) -> None:
         flight_pitch({"qpos": qpos}, model, dt)
     with pytest.raises(ValueError, match="sim"):
         flight_pitch(logs, model, dt, sim=1)
+    with pytest.raises(ValueError, match="min_flight_s"):
+        flight_pitch(logs, model, dt, min_flight_s=float("nan"))
 
 
 def test_the_fit_recovers_a_known_law_and_needs_four_flights() -> None:

@@ -244,15 +244,17 @@ def flight_spells(contact: np.ndarray, min_flight: int) -> tuple[np.ndarray, np.
     return starts[long], ends[long]
 
 
-def check_logs(logs: dict, keys: tuple[str, ...], dt: float, sim: int) -> None:
+def check_logs(logs: dict, keys: tuple[str, ...], dt: float, sim: int,
+               min_flight_s: float) -> None:  # fmt: skip
     """ValueError unless ``logs`` (of ``BatchRollout.run(log=True)``) hold
-    ``keys``, ``dt`` is a positive number of seconds and ``sim`` one of their
-    simulations."""
+    ``keys``, ``dt`` and ``min_flight_s`` are positive numbers of seconds and
+    ``sim`` is one of their simulations."""
     missing = sorted(set(keys) - set(logs))
     if missing:
         raise ValueError(f"logs lack {missing}: pass the logs of BatchRollout.run(log=True)")
-    if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a positive number of seconds, got {dt}")
+    for name, value in (("dt", dt), ("min_flight_s", min_flight_s)):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive number of seconds, got {value}")
     nsim = np.shape(logs[keys[0]])[1]
     if not 0 <= sim < nsim:
         raise ValueError(f"sim must be in [0, {nsim}), got {sim}")

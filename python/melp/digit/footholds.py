@@ -100,7 +100,7 @@ def footholds(logs: dict, model: mujoco.MjModel, dt: float, sim: int = 0,
               length: int | None = None, min_flight_s: float = 0.05) -> Footholds:  # fmt: skip
     """The touchdowns of simulation ``sim`` of a ``BatchRollout.run(log=True)``'s
     ``logs`` (its first ``length`` control steps of ``dt`` s; default: all)."""
-    check_logs(logs, ("qpos", "foot_contact"), dt, sim)
+    check_logs(logs, ("qpos", "foot_contact"), dt, sim, min_flight_s)
 
     qpos = logs["qpos"][:length, sim]
     touching = np.asarray(logs["foot_contact"][:length, sim]).any(axis=1)

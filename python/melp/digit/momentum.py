@@ -152,7 +152,7 @@ def flight_pitch(logs: dict, model: mujoco.MjModel, dt: float, sim: int = 0,
     ``logs`` (its first ``length`` control steps of ``dt`` s; default: all)."""
     from melp.eval.trials import attitude_from_quaternion
 
-    check_logs(logs, ("qpos", "qvel", "foot_contact"), dt, sim)
+    check_logs(logs, ("qpos", "qvel", "foot_contact"), dt, sim, min_flight_s)
 
     qpos, qvel = logs["qpos"][:length, sim], logs["qvel"][:length, sim]
     touching = np.asarray(logs["foot_contact"][:length, sim]).any(axis=1)
