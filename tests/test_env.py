@@ -572,20 +572,23 @@ def test_every_terrain_builds_and_steps(terrain: str) -> None:
         "flat": floor.type[0] == mujoco.mjtGeom.mjGEOM_PLANE and floor.quat[0] == 1.0,
         "slope": floor.type[0] == mujoco.mjtGeom.mjGEOM_PLANE and floor.quat[0] < 1.0,
         "steps": mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "step-0") >= 0,
+        "single_step": mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "single-step") >= 0,
         "rough": floor.type[0] == mujoco.mjtGeom.mjGEOM_HFIELD and m.nhfield == 1,
     }
     assert kinds[terrain], terrain
     environment.close()
 
 
-def test_the_staircase_rises_to_a_flat_top_with_no_drop_before_its_end() -> None:
-    """Heights cast down onto the ``steps`` terrain (beside the robot, y = 1.5 m) are
-    :func:`melp.play.ground_height`'s: 0 before the first edge, one step per
-    0.4 m, the last step's height on to the top's end (x = 22.5 m), the floor beyond."""
-    environment = make(terrain="steps", step_height=0.03, max_seconds=0.01)
+@pytest.mark.parametrize(("terrain", "top"), [("steps", 30 * 0.03), ("single_step", 0.03)])
+def test_the_steps_rise_to_a_flat_top_with_no_drop_before_its_end(terrain, top) -> None:
+    """Heights cast down onto the ``steps`` and ``single_step`` terrains (beside the
+    robot, y = 1.5 m) are :func:`melp.play.ground_height`'s: 0 before the first edge,
+    one step per 0.4 m (the staircase) or one step only, the top's height on to its
+    end (x = 22.5 m), the floor beyond."""
+    environment = make(terrain=terrain, step_height=0.03, max_seconds=0.01)
     m, d = environment.unwrapped.model, environment.unwrapped.data
     mujoco.mj_forward(m, d)
-    options = {"terrain": "steps", "step_height": 0.03}
+    options = {"terrain": terrain, "step_height": 0.03}
     geom = np.zeros(1, dtype=np.int32)
     heights = []
     for x in np.arange(0.11, STEPS_END + 1.0, 0.2):  # 1 cm off every edge (rays pass between boxes)
@@ -593,7 +596,7 @@ def test_the_staircase_rises_to_a_flat_top_with_no_drop_before_its_end() -> None
                                  None, 1, -1, geom)  # fmt: skip
         heights.append(10.0 - distance)
         assert heights[-1] == pytest.approx(ground_height(x, options), abs=1e-9), x
-    assert max(heights) == pytest.approx(30 * 0.03) and heights[-1] == 0.0
+    assert max(heights) == pytest.approx(top) and heights[-1] == 0.0
     environment.close()
 
 

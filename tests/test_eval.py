@@ -173,10 +173,11 @@ def test_a_tiny_evaluation_yields_every_metric_and_a_table(tiny_initial):
 
 @pytest.mark.parametrize(
     "subset",
-    [["max_decline_deg"], ["max_pitch_deg", "drift_in_place_mps", "peak_motor_power_w"],
+    [["max_decline_deg"], ["max_single_step_height_m"],
+     ["max_pitch_deg", "drift_in_place_mps", "peak_motor_power_w"],
      ["push_lateral_30N_s", "turn_tracking_rms_rad", "lateral_tracking_rms_mps",
       "transfer_mass_1.1_perpetual", "max_velocity_mps"]],
-    ids=["a terrain sweep", "slow and in place", "one of each"],
+    ids=["a terrain sweep", "the single step", "slow and in place", "one of each"],
 )  # fmt: skip
 def test_a_subset_of_metrics_gives_the_whole_evaluation_s_values_from_fewer_trials(
     subset, tiny_initial, monkeypatch
@@ -197,6 +198,9 @@ def test_a_subset_of_metrics_gives_the_whole_evaluation_s_values_from_fewer_tria
     assert metrics == {k: tiny_initial[k] for k in subset}
     if subset == ["max_decline_deg"]:
         assert {dict(t.world)["slope_deg"] for t in ran} == {-1.0}  # the sweep's trials only
+    if subset == ["max_single_step_height_m"]:
+        assert {(dict(t.world)["terrain"], dict(t.world)["step_height"]) for t in ran} \
+            == {("single_step", 0.01)}  # fmt: skip
     table = markdown_table({"initial": metrics})
     assert ("max torso pitch" in table) == ("max_pitch_deg" in subset)
     assert "max incline" not in table

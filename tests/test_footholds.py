@@ -1,5 +1,5 @@
 """Tests of melp.digit.footholds: where the soles land against the risers of
-the steps terrain, from MuJoCo's state."""
+the steps and single_step terrains, from MuJoCo's state."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 
 from melp.digit import load_model, standing_state
 from melp.digit.footholds import Footholds, footholds, main
-from melp.digit.terrain import STEP_RISERS
+from melp.digit.terrain import RISERS, STEP_RISERS
 from melp.eval.controllers import resolve_controller
 from melp.eval.trials import Trial, run_trials
 
@@ -30,6 +30,17 @@ def test_a_sole_across_a_riser_a_toe_at_one_and_the_risers_passed() -> None:
     first_three = Footholds(holds.time_s[:3], holds.heel_x[:3], holds.toe_x[:3])
     assert first_three.risers_passed == 1  # the heels at 0.55 and 0.95 m
     assert Footholds(np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2))).risers_passed == 0
+
+
+def test_the_single_step_has_one_riser_where_the_staircase_has_its_first() -> None:
+    assert RISERS == {"steps": STEP_RISERS, "single_step": (0.5,)}
+    holds = Footholds(time_s=np.array([1.0, 1.3]), heel_x=np.array([[0.26, 0.40], [0.7, 0.8]]),
+                      toe_x=np.array([[0.495, 0.635], [0.935, 1.035]]), risers=(0.5,))  # fmt: skip
+    assert holds.riser_gap_m[0] == pytest.approx([0.005, np.inf])
+    assert np.isinf(holds.riser_gap_m[1]).all()  # no riser at 0.9 m: past the only one
+    assert holds.toe_at_riser.tolist() == [True, False]
+    assert holds.across_riser.tolist() == [True, False]
+    assert holds.risers_passed == 1
 
 
 def test_touchdowns_are_first_contacts_after_a_flight_and_soles_are_their_corners() -> None:
@@ -54,6 +65,9 @@ def test_touchdowns_are_first_contacts_after_a_flight_and_soles_are_their_corner
     for min_flight_s in (0.0, -0.1, float("nan")):
         with pytest.raises(ValueError, match="min_flight_s"):
             footholds(logs, model, dt, min_flight_s=min_flight_s)
+    with pytest.raises(ValueError, match="terrain must be one of .* got 'flat'"):
+        footholds(logs, model, dt, terrain="flat")  # no risers
+    assert footholds(logs, model, dt, terrain="single_step").risers == (0.5,)
 
 
 @pytest.mark.parametrize(
@@ -73,7 +87,7 @@ def test_the_command_line_answers_bad_input_with_one_line_and_exit_code_2(
 
 
 @pytest.mark.parametrize(
-    "argv", [["--step-height", "abc"], ["--seconds", "soon"], ["--bogus"]]
+    "argv", [["--step-height", "abc"], ["--seconds", "soon"], ["--bogus"], ["--terrain", "stairs"]]
 )  # fmt: skip
 def test_malformed_options_are_one_line_and_exit_code_2(argv, capsys) -> None:
     """The parser the melp.digit diagnostics share (as melp.cli's commands)."""
@@ -81,6 +95,23 @@ def test_malformed_options_are_one_line_and_exit_code_2(argv, capsys) -> None:
         main(argv)
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and err.count("\n") == 1 and "error:" in err, err
+
+
+@pytest.mark.slow
+def test_a_single_step_row_is_the_evaluations_trial(capsys) -> None:
+    """The shipped policy over a 5 cm single step (``melp.eval`` climbs 4 cm): it
+    passes the riser, then falls when the evaluation's trial does."""
+    assert main(["--terrain", "single_step", "--step-height", "0.05", "--seeds", "0",
+                 "--seconds", "10"]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    assert out.startswith("single_step of 0.050 m, one riser at x = 0.5 m"), out
+    row = next(line.split("|") for line in out.splitlines() if line.startswith("| 0.10 |"))
+    world = {"terrain": "single_step", "step_height": 0.05}
+    record = run_trials(resolve_controller("trained"),
+                        [Trial.make((0.1, 0.0, 0.0), world, "constant", 0)], 10.0,
+                        progress=None)[0]  # fmt: skip
+    assert record.fell and float(row[3]) == round(record.duration, 2)
+    assert int(row[4]) == 1, out  # over the riser before the fall
 
 
 @pytest.mark.slow

@@ -52,7 +52,7 @@ from melp._core import ACTION_NAMES, OBSERVATION_NAMES
 from melp.digit import FOOT_SITES, build_spec
 from melp.digit.controller import DEFAULT_CONFIG
 from melp.digit.model import FLOOR_GEOM
-from melp.digit.terrain import TERRAINS, apply_terrain, steps_height
+from melp.digit.terrain import TERRAINS, apply_terrain, single_step_height, steps_height
 from melp.eval.cli import OneLineParser, user_error
 from melp.eval.controllers import Controller, resolve_controller
 from melp.eval.metrics import touchdown_indices
@@ -166,6 +166,8 @@ def ground_height(x: float, options: dict[str, Any]) -> float:
         return x * math.tan(math.radians(options["slope_deg"]))
     if options["terrain"] == "steps":
         return steps_height(x, options["step_height"])
+    if options["terrain"] == "single_step":
+        return single_step_height(x, options["step_height"])
     return 0.0
 
 
@@ -417,7 +419,7 @@ def parser() -> argparse.ArgumentParser:
         "--step-height",
         type=float,
         default=0.05,
-        help="step height of --terrain steps, bump height of rough (m)",
+        help="step height of --terrain steps and single_step, bump height of rough (m)",
     )
     p.add_argument("--push", default="0,0,0", help="FX,FY,FZ on the base each stance (N, world)")
     p.add_argument("--obs-noise", type=float, default=0.0, help="observation noise std")

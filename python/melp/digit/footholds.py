@@ -1,5 +1,5 @@
-"""Where the soles land on the ``steps`` terrain, from MuJoCo's state: at each
-touchdown, each sole's heel and toe against the risers.
+"""Where the soles land on the ``steps`` or ``single_step`` terrain, from MuJoCo's
+state: at each touchdown, each sole's heel and toe against the risers.
 
     from melp.digit.footholds import Footholds, episode_footholds, footholds, footholds_table
 
@@ -15,19 +15,21 @@ Rules that matter:
   rollout's ``foot_contact`` log, as in :mod:`melp.digit.contacts`).
 * A sole's heel and toe are the smallest and largest world x of its four
   corners (:func:`melp.digit.model.sole_corners`) at that step; the robot
-  climbs along +x, the risers standing at :data:`melp.digit.terrain.STEP_RISERS`.
+  climbs along +x, the risers standing at :data:`melp.digit.terrain.RISERS`
+  (the staircase's 30, or the single step's one).
 * A sole lands *across a riser* when a riser's x lies between its heel and
   toe: part of it on the tread below, part on the step's corner. Its toe
   lands *at a riser* when the next riser ahead of it is at most
   :data:`RISER_CONTACT_M` away: in the next flight that toe starts against
   the riser.
-* The episodes are :mod:`melp.eval`'s step trials: the terrain ``steps`` of
-  ``step_height``, a heading command, and seed ``s`` with its initial speed
-  (:func:`melp.eval.trials.initial_qvels`), so that a row is the trial that
-  ``max_step_height_m`` runs at that height and seed.
+* The episodes are :mod:`melp.eval`'s step trials: the terrain ``steps`` (or
+  ``single_step``) of ``step_height``, a heading command, and seed ``s`` with
+  its initial speed (:func:`melp.eval.trials.initial_qvels`), so that a row is
+  the trial that ``max_step_height_m`` (or ``max_single_step_height_m``) runs
+  at that height and seed.
 
 ``python -m melp.digit.footholds [--controller trained] [--commands 0.1]
-[--seeds 0,1,2] [--step-height 0.04] [--seconds 30]`` prints, per command and
+[--seeds 0,1,2] [--step-height 0.04] [--terrain steps] [--seconds 30]`` prints, per command and
 seed, how long the robot hopped, how many risers it passed, and how many of
 its touchdowns landed a sole across a riser or a toe at one.
 """
@@ -48,7 +50,7 @@ from .contacts import (
     run_diagnostic,
 )
 from .model import FOOT_BODIES, SIDES, sole_corners
-from .terrain import STEP_RISERS
+from .terrain import RISERS, STEP_RISERS
 
 RISER_CONTACT_M = 0.01
 """A toe this close behind a riser (m) at a touchdown lands *at* it."""
@@ -64,11 +66,13 @@ class Footholds:
     """(n, 2) the sole's rearmost x (m, world)."""
     toe_x: np.ndarray
     """(n, 2) the sole's foremost x (m, world)."""
+    risers: tuple[float, ...] = STEP_RISERS
+    """x (m, world) of the terrain's risers, in order along +x."""
 
     @property
     def riser_gap_m(self) -> np.ndarray:
         """(n, 2) from the toe to the next riser ahead of it (m; inf past the last)."""
-        risers = np.asarray(STEP_RISERS)
+        risers = np.asarray(self.risers)
         ahead = np.searchsorted(risers, self.toe_x, side="left")
         gap = np.full(self.toe_x.shape, np.inf)
         inside = ahead < len(risers)
@@ -78,7 +82,7 @@ class Footholds:
     @property
     def across_riser(self) -> np.ndarray:
         """(n,) bool: a sole lands with a riser between its heel and toe."""
-        risers = np.asarray(STEP_RISERS)
+        risers = np.asarray(self.risers)
         below_toe = np.searchsorted(risers, self.toe_x, side="left")
         below_heel = np.searchsorted(risers, self.heel_x, side="right")
         return (below_toe > below_heel).any(axis=1)
@@ -93,13 +97,16 @@ class Footholds:
         """The risers behind both heels at the last touchdown (0 with none)."""
         if not len(self.time_s):
             return 0
-        return int(np.searchsorted(np.asarray(STEP_RISERS), self.heel_x[-1].min(), side="right"))
+        return int(np.searchsorted(np.asarray(self.risers), self.heel_x[-1].min(), side="right"))
 
 
 def footholds(logs: dict, model: mujoco.MjModel, dt: float, sim: int = 0,
-              length: int | None = None, min_flight_s: float = 0.05) -> Footholds:  # fmt: skip
+              length: int | None = None, min_flight_s: float = 0.05,
+              terrain: str = "steps") -> Footholds:  # fmt: skip
     """The touchdowns of simulation ``sim`` of a ``BatchRollout.run(log=True)``'s
-    ``logs`` (its first ``length`` control steps of ``dt`` s; default: all)."""
+    ``logs`` (its first ``length`` control steps of ``dt`` s; default: all), on
+    ``terrain`` (``steps`` or ``single_step``: whose risers)."""
+    risers = _risers(terrain)
     check_logs(logs, ("qpos", "foot_contact"), dt, sim, min_flight_s)
 
     qpos = logs["qpos"][:length, sim]
@@ -115,25 +122,33 @@ def footholds(logs: dict, model: mujoco.MjModel, dt: float, sim: int = 0,
         for k, (foot, corner) in enumerate(zip(feet, corners, strict=True)):
             x = (data.xpos[foot] + corner @ data.xmat[foot].reshape(3, 3).T)[:, 0]
             heel[row, k], toe[row, k] = x.min(), x.max()
-    return Footholds(landings * dt, heel, toe)
+    return Footholds(landings * dt, heel, toe, risers)
+
+
+def _risers(terrain: str) -> tuple[float, ...]:
+    if terrain not in RISERS:
+        raise ValueError(f"terrain must be one of {tuple(RISERS)}, got {terrain!r:.40}")
+    return RISERS[terrain]
 
 
 def episode_footholds(commands: list[float], seeds: list[int], seconds: float,
-                      step_height: float,
-                      controller: str = "trained") -> list[tuple[Footholds, float]]:  # fmt: skip
+                      step_height: float, controller: str = "trained",
+                      terrain: str = "steps") -> list[tuple[Footholds, float]]:  # fmt: skip
     """The touchdowns of ``controller`` (a name or policy file of
     :func:`melp.eval.controllers.resolve_controller`) and the seconds it
     survived, per heading velocity (m/s) and seed, in that order: one batched
-    rollout of ``seconds`` on ``steps`` of ``step_height`` (m), of at most
-    :data:`melp.digit.contacts.MAX_LOGGED_SECONDS` in all."""
+    rollout of ``seconds`` on ``terrain`` (``steps`` or ``single_step``) of
+    ``step_height`` (m), of at most :data:`melp.digit.contacts.MAX_LOGGED_SECONDS`
+    in all."""
     from melp.eval.controllers import resolve_controller
     from melp.eval.trials import initial_qvels
     from melp.rollout import BatchRollout
 
     runs = [(command, seed) for command in commands for seed in seeds]
+    _risers(terrain)
     check_logged_seconds(len(runs), seconds)
     chosen = resolve_controller(controller)
-    world = {"max_seconds": seconds, "terrain": "steps", "step_height": step_height}
+    world = {"max_seconds": seconds, "terrain": terrain, "step_height": step_height}
     rollout = BatchRollout(nsim=len(runs), **chosen.world_options(world))
     run_seeds = [seed for _, seed in runs]
     result = rollout.run(**chosen.run_arguments(len(runs)),
@@ -142,19 +157,22 @@ def episode_footholds(commands: list[float], seeds: list[int], seconds: float,
                          log=True)  # fmt: skip
     model, dt = rollout.world.model, rollout.world.control_dt
     lengths = [int(length) for length in result.lengths]
-    return [(footholds(result.logs, model, dt, sim=b, length=length), length * dt)
-            for b, length in enumerate(lengths)]  # fmt: skip
+    return [(footholds(result.logs, model, dt, sim=b, length=length, terrain=terrain),
+             length * dt) for b, length in enumerate(lengths)]  # fmt: skip
 
 
 def footholds_table(commands: list[float], seeds: list[int], seconds: float,
-                    step_height: float, controller: str = "trained") -> str:  # fmt: skip
+                    step_height: float, controller: str = "trained",
+                    terrain: str = "steps") -> str:  # fmt: skip
     """A Markdown table of :func:`episode_footholds`."""
-    rows = [f"steps of {step_height:.3f} m, risers at x = {STEP_RISERS[0]:.1f} m + "
-            f"{STEP_RISERS[1] - STEP_RISERS[0]:.1f} m k", "",
+    risers = _risers(terrain)
+    where = (f"risers at x = {risers[0]:.1f} m + {risers[1] - risers[0]:.1f} m k"
+             if len(risers) > 1 else f"one riser at x = {risers[0]:.1f} m")  # fmt: skip
+    rows = [f"{terrain} of {step_height:.3f} m, {where}", "",
             "| command (m/s) | seed | survived (s) | risers passed | touchdowns "
             "| a sole across a riser | a toe at a riser | the last toes at a riser (s) |",
             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
-    episodes = episode_footholds(commands, seeds, seconds, step_height, controller)
+    episodes = episode_footholds(commands, seeds, seconds, step_height, controller, terrain)
     runs = [(command, seed) for command in commands for seed in seeds]
     for (command, seed), (holds, survived) in zip(runs, episodes, strict=True):
         last = ", ".join(f"{t:.2f}" for t in holds.time_s[holds.toe_at_riser][-3:]) or "–"
@@ -178,15 +196,20 @@ def _seeds(text: str) -> list[int]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = diagnostic_parser("python -m melp.digit.footholds",
-                               "Where the soles land against the risers of the steps terrain.",
+                               "Where the soles land against the risers of the steps "
+                               "or single_step terrain.",
                                "0.1", "trained")  # fmt: skip
     parser.set_defaults(seconds=30.0)
     parser.add_argument("--seeds", default="0,1,2",
                         help="episode seeds, as melp.eval's (default: %(default)s)")  # fmt: skip
     parser.add_argument("--step-height", type=float, default=0.04,
                         help="the steps' height, m (default: %(default)s)")  # fmt: skip
+    parser.add_argument("--terrain", default="steps", choices=tuple(RISERS),
+                        help="the 30-step staircase or one step "
+                             "(default: %(default)s)")  # fmt: skip
     return run_diagnostic(parser, argv, lambda args, commands: footholds_table(
-        commands, _seeds(args.seeds), args.seconds, args.step_height, args.controller))  # fmt: skip
+        commands, _seeds(args.seeds), args.seconds, args.step_height, args.controller,
+        args.terrain))  # fmt: skip
 
 
 if __name__ == "__main__":

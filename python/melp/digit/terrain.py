@@ -15,6 +15,8 @@ The robot hops along +x.
 | slope   | the plane z = x tan(slope_deg); positive = uphill along +x          |
 | steps   | flat, then 30 up-steps of ``step_height`` (m), 0.4 m deep, from 0.5 m |
 |         | to 12.5 m, and 10 m more of flat top (to 22.5 m; the floor beyond)  |
+| single_step | flat, then one up-step of ``step_height`` (m) at 0.5 m, its top |
+|         | running to 22.5 m (the floor beyond): the paper's step disturbance  |
 | rough   | random bumps up to ``step_height`` (m) (height field), flat within 0.5 m |
 """
 
@@ -27,7 +29,7 @@ import numpy as np
 
 from .model import FLOOR_GEOM
 
-TERRAINS = ("flat", "slope", "steps", "rough")
+TERRAINS = ("flat", "slope", "steps", "single_step", "rough")
 
 STEP_DEPTH = 0.4  # m
 STEP_COUNT = 30
@@ -36,6 +38,8 @@ STEP_TOP_LENGTH = 10.0  # m the last step's top runs on past its 0.4 m tread
 STEPS_END = STEP_START + STEP_COUNT * STEP_DEPTH + STEP_TOP_LENGTH  # m, the top's far end
 STEP_RISERS = tuple(STEP_START + k * STEP_DEPTH for k in range(STEP_COUNT))
 """x (m) of each riser of ``steps``, the first at ``STEP_START``."""
+RISERS = {"steps": STEP_RISERS, "single_step": (STEP_START,)}
+"""x (m) of the risers of each terrain with risers, in order along +x."""
 ROUGH_EXTENT = 10.0  # m, half-size of the rough patch
 ROUGH_CELLS = 200  # per side
 ROUGH_FLAT_RADIUS = 0.5  # m
@@ -47,6 +51,11 @@ def steps_height(x: float, step_height: float) -> float:
         return 0.0
     step = math.floor((x - STEP_START) / STEP_DEPTH)
     return step_height * min(max(step + 1, 0), STEP_COUNT)
+
+
+def single_step_height(x: float, step_height: float) -> float:
+    """Height (m) of the ``single_step`` terrain's surface at ``x`` (m) along +x."""
+    return step_height if STEP_START <= x < STEPS_END else 0.0
 
 
 def slope_quat(slope_deg: float) -> tuple[float, float, float, float]:
@@ -94,6 +103,17 @@ def apply_terrain(
                 friction=floor.friction, priority=floor.priority, solref=floor.solref,
                 rgba=(0.35, 0.35, 0.4, 1.0),
             )  # fmt: skip
+    elif terrain == "single_step":
+        # One riser where the staircase's first is, and a top as long as its whole run.
+        length = STEPS_END - STEP_START
+        spec.worldbody.add_geom(
+            name="single-step", type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=(length / 2, 2.0, step_height / 2),
+            pos=(STEP_START + length / 2, 0.0, step_height / 2),
+            contype=floor.contype, conaffinity=floor.conaffinity, condim=floor.condim,
+            friction=floor.friction, priority=floor.priority, solref=floor.solref,
+            rgba=(0.35, 0.35, 0.4, 1.0),
+        )  # fmt: skip
     elif terrain == "rough":
         rng = np.random.default_rng(seed)
         n = ROUGH_CELLS

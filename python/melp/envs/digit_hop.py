@@ -94,9 +94,9 @@ class DigitHopEnv(gym.Env):
     | option | type | default | meaning |
     |---|---|---|---|
     | model_path | str \\| None | None | Agility's ``digit-v3.xml`` (default: embedded model) |
-    | terrain | str | "flat" | "flat", "slope", "steps", "rough" (melp.digit.terrain) |
+    | terrain | str | "flat" | flat, slope, steps, single_step, rough (melp.digit.terrain) |
     | slope_deg | float | 0.0 | slope of "slope" (deg, positive = uphill along +x) |
-    | step_height | float | 0.05 | step height of "steps", bump height of "rough" (m) |
+    | step_height | float | 0.05 | height of "steps" and "single_step", bumps of "rough" (m) |
     | push_force | (fx, fy, fz) | (0, 0, 0) | force on the base during every stance (N, world) |
     | obs_noise | float | 0.0 | std of Gaussian noise on the observations (their units), in [0, 1] |
     | randomize_scales | float | 0.0 | controller scale factors × U[1−r, 1+r] per episode |

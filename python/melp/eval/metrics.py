@@ -392,15 +392,17 @@ def evaluate(
                 (0.0, 0.0, 0.0),
                 lambda r: hopped_perpetually(r, config),
             )
-    if "max_step_height_m" in need:
-        first_step_edge = STEP_START + STEP_DEPTH
+    first_step_edge = STEP_START + STEP_DEPTH
 
-        def climbs(r: TrialRecord) -> bool:
-            return hopped_perpetually(r, config) and r.position[:, 0].max() > first_step_edge
+    def climbs(r: TrialRecord) -> bool:
+        return hopped_perpetually(r, config) and r.position[:, 0].max() > first_step_edge
 
-        heights = [round(0.01 * i, 2) for i in range(1, config.max_step_cm + 1)]
-        m["max_step_height_m"] = sweep(heights, lambda h: {"terrain": "steps", "step_height": h},
-                                       (STEP_COMMAND, 0.0, 0.0), climbs)  # fmt: skip
+    heights = [round(0.01 * i, 2) for i in range(1, config.max_step_cm + 1)]
+    for key, terrain in (("max_step_height_m", "steps"),
+                         ("max_single_step_height_m", "single_step")):  # fmt: skip
+        if key in need:
+            m[key] = sweep(heights, lambda h, t=terrain: {"terrain": t, "step_height": h},
+                           (STEP_COMMAND, 0.0, 0.0), climbs)  # fmt: skip
     return _round({k: m[k] for k in keys})
 
 
@@ -465,7 +467,8 @@ def selected_metrics(metrics: Sequence[str] | None) -> list[str]:
 METRIC_KEYS = (
     "max_velocity_mps", "push_forward_40N_s", "push_forward_40N_perpetual",
     "push_lateral_30N_s", "push_lateral_30N_perpetual", "max_pitch_deg", "max_incline_deg",
-    "max_decline_deg", "max_lateral_mps", "max_step_height_m", "heading_tracking_rms_mps",
+    "max_decline_deg", "max_lateral_mps", "max_step_height_m", "max_single_step_height_m",
+    "heading_tracking_rms_mps",
     "lateral_tracking_rms_mps", "yaw_tracking_rms_rad", "turn_tracking_rms_rad",
     "drift_in_place_mps", "roll_range_deg",
     "pitch_range_deg", "yaw_range_deg", "hop_height_m", "hop_period_s", "peak_joint_speed_rad_s",
@@ -485,7 +488,8 @@ METRIC_TRIALS: dict[str, str] = {
     "yaw_tracking_rms_rad": "yaw", "turn_tracking_rms_rad": "turn",
     "heading_tracking_rms_mps": "transfer",
     **{k: "transfer" for k in METRIC_KEYS if k.startswith("transfer_")},
-    **{k: k for k in ("max_incline_deg", "max_decline_deg", "max_step_height_m")},
+    **{k: k for k in ("max_incline_deg", "max_decline_deg", "max_step_height_m",
+                      "max_single_step_height_m")},
 }  # fmt: skip
 """The trials each metric is measured from: ``heading`` the whole heading sweep,
 ``slow`` its commands up to ``pitch_velocity_max``, ``in_place`` its 0 m/s, and the
