@@ -72,6 +72,20 @@ def _floor(spec: mujoco.MjSpec) -> mujoco.MjsGeom:
     raise ValueError(f"the model has no floor geom {FLOOR_GEOM!r}")
 
 
+def _add_block(
+    spec: mujoco.MjSpec, floor: mujoco.MjsGeom, name: str, start: float, depth: float, height: float
+) -> None:
+    """A box on the floor from x = ``start`` to ``start + depth`` (m), 4 m wide and
+    ``height`` (m) high, touching the robot as the floor does."""
+    spec.worldbody.add_geom(
+        name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=(depth / 2, 2.0, height / 2), pos=(start + depth / 2, 0.0, height / 2),
+        contype=floor.contype, conaffinity=floor.conaffinity, condim=floor.condim,
+        friction=floor.friction, priority=floor.priority, solref=floor.solref,
+        rgba=(0.35, 0.35, 0.4, 1.0),
+    )  # fmt: skip
+
+
 def apply_terrain(
     spec: mujoco.MjSpec,
     terrain: str = "flat",
@@ -93,27 +107,12 @@ def apply_terrain(
         # The steps end further ahead than a 30 s trial at 0.4 m/s goes, and
         # the flat top beyond them keeps a faster hopper from falling off an end.
         for i in range(STEP_COUNT):
-            height = (i + 1) * step_height
             depth = STEP_DEPTH + (STEP_TOP_LENGTH if i == STEP_COUNT - 1 else 0.0)
-            x = STEP_START + i * STEP_DEPTH + depth / 2
-            spec.worldbody.add_geom(
-                name=f"step-{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=(depth / 2, 2.0, height / 2), pos=(x, 0.0, height / 2),
-                contype=floor.contype, conaffinity=floor.conaffinity, condim=floor.condim,
-                friction=floor.friction, priority=floor.priority, solref=floor.solref,
-                rgba=(0.35, 0.35, 0.4, 1.0),
-            )  # fmt: skip
+            _add_block(spec, floor, f"step-{i}", STEP_START + i * STEP_DEPTH, depth,
+                       (i + 1) * step_height)  # fmt: skip
     elif terrain == "single_step":
         # One riser where the staircase's first is, and a top as long as its whole run.
-        length = STEPS_END - STEP_START
-        spec.worldbody.add_geom(
-            name="single-step", type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=(length / 2, 2.0, step_height / 2),
-            pos=(STEP_START + length / 2, 0.0, step_height / 2),
-            contype=floor.contype, conaffinity=floor.conaffinity, condim=floor.condim,
-            friction=floor.friction, priority=floor.priority, solref=floor.solref,
-            rgba=(0.35, 0.35, 0.4, 1.0),
-        )  # fmt: skip
+        _add_block(spec, floor, "single-step", STEP_START, STEPS_END - STEP_START, step_height)
     elif terrain == "rough":
         rng = np.random.default_rng(seed)
         n = ROUGH_CELLS
