@@ -7,18 +7,25 @@ import numpy as np
 import pytest
 
 from melp.digit import load_model, standing_state
-from melp.digit.footholds import Footholds, footholds, main
+from melp.digit.footholds import Footholds, footholds, hops_table, main
 from melp.digit.terrain import RISERS, STEP_RISERS
 from melp.eval.controllers import resolve_controller
 from melp.eval.trials import Trial, run_trials
 
 
+def _holds(time_s, heel_x, toe_x, risers=STEP_RISERS) -> Footholds:
+    """Touchdowns where only the soles matter: the base still and level."""
+    n = len(time_s)
+    return Footholds(np.asarray(time_s), np.asarray(heel_x), np.asarray(toe_x),
+                     np.zeros(n), np.zeros(n), np.zeros((n, 2)), risers)  # fmt: skip
+
+
 def test_a_sole_across_a_riser_a_toe_at_one_and_the_risers_passed() -> None:
     assert STEP_RISERS[:3] == pytest.approx((0.5, 0.9, 1.3))
-    holds = Footholds(
-        time_s=np.array([1.0, 1.3, 1.6, 1.9]),
-        heel_x=np.array([[0.26, 0.20], [0.40, 0.30], [0.55, 0.95], [11.9, 12.0]]),
-        toe_x=np.array([[0.495, 0.435], [0.635, 0.50], [0.785, 1.185], [12.135, 12.235]]),
+    holds = _holds(
+        time_s=[1.0, 1.3, 1.6, 1.9],
+        heel_x=[[0.26, 0.20], [0.40, 0.30], [0.55, 0.95], [11.9, 12.0]],
+        toe_x=[[0.495, 0.435], [0.635, 0.50], [0.785, 1.185], [12.135, 12.235]],
     )
     assert holds.riser_gap_m[0] == pytest.approx([0.005, 0.065])
     assert holds.riser_gap_m[1, 1] == 0.0  # the toe right at the riser
@@ -27,15 +34,15 @@ def test_a_sole_across_a_riser_a_toe_at_one_and_the_risers_passed() -> None:
     # The left sole of the second touchdown lies across 0.5 m; a toe at it is not across.
     assert holds.across_riser.tolist() == [False, True, False, True]
     assert holds.risers_passed == 29  # the rearmost heel at 11.9 m, before the last riser
-    first_three = Footholds(holds.time_s[:3], holds.heel_x[:3], holds.toe_x[:3])
+    first_three = _holds(holds.time_s[:3], holds.heel_x[:3], holds.toe_x[:3])
     assert first_three.risers_passed == 1  # the heels at 0.55 and 0.95 m
-    assert Footholds(np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2))).risers_passed == 0
+    assert _holds(np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2))).risers_passed == 0
 
 
 def test_the_single_step_has_one_riser_where_the_staircase_has_its_first() -> None:
     assert RISERS == {"steps": STEP_RISERS, "single_step": (0.5,)}
-    holds = Footholds(time_s=np.array([1.0, 1.3]), heel_x=np.array([[0.26, 0.40], [0.7, 0.8]]),
-                      toe_x=np.array([[0.495, 0.635], [0.935, 1.035]]), risers=(0.5,))  # fmt: skip
+    holds = _holds(time_s=[1.0, 1.3], heel_x=[[0.26, 0.40], [0.7, 0.8]],
+                   toe_x=[[0.495, 0.635], [0.935, 1.035]], risers=(0.5,))  # fmt: skip
     assert holds.riser_gap_m[0] == pytest.approx([0.005, np.inf])
     assert np.isinf(holds.riser_gap_m[1]).all()  # no riser at 0.9 m: past the only one
     assert holds.toe_at_riser.tolist() == [True, False]
@@ -68,6 +75,31 @@ def test_touchdowns_are_first_contacts_after_a_flight_and_soles_are_their_corner
     with pytest.raises(ValueError, match="terrain must be one of .* got 'flat'"):
         footholds(logs, model, dt, terrain="flat")  # no risers
     assert footholds(logs, model, dt, terrain="single_step").risers == (0.5,)
+
+
+def test_each_hop_runs_from_its_touchdown_to_the_next_with_the_bases_velocity_and_pitch() -> None:
+    model = load_model()
+    qpos, _ = standing_state(model)
+    steps, dt = 1000, 1e-3
+    contact = np.ones((steps, 1, 2), dtype=bool)
+    contact[200:400] = False  # landings at 0.4 s and 0.7 s
+    contact[600:700] = False
+    logs = {"qpos": np.tile(qpos, (steps, 1, 1)), "foot_contact": contact}
+    time_s = np.arange(steps) * dt
+    logs["qpos"][:, 0, 0] = np.where(time_s < 0.7, 0.2 * time_s, 0.14 - 0.5 * (time_s - 0.7))
+    half = np.radians(np.where((time_s > 0.5) & (time_s < 0.6), 12.0, -3.0)) / 2.0
+    logs["qpos"][:, 0, 3:7] = np.stack([np.cos(half), 0 * half, np.sin(half), 0 * half], axis=1)
+    holds = footholds(logs, model, dt)
+    assert holds.time_s == pytest.approx([0.4, 0.7])
+    assert holds.base_x == pytest.approx([0.08, 0.14])
+    # 0.4 → 0.7 s at 0.2 m/s; then to the log's last step at −0.5 m/s
+    assert holds.hop_velocity_mps == pytest.approx([0.2, -0.5])
+    assert holds.hop_pitch_deg == pytest.approx(np.array([[-3.0, 12.0], [-3.0, -3.0]]))
+    table = hops_table(holds)
+    assert "| 0.40 | 0.080 | 0.20 | -3.0 … 12.0 |  |  |" in table, table
+    assert table.count("\n") == 3  # the header, its rule and two touchdowns
+    last = footholds({k: v[:701] for k, v in logs.items()}, model, dt)  # lands on the last step
+    assert np.isnan(last.hop_velocity_mps[-1]) and "| 0.70 | 0.140 | – |" in hops_table(last)
 
 
 @pytest.mark.parametrize(

@@ -1,10 +1,12 @@
 """Where the soles land on the ``steps`` or ``single_step`` terrain, from MuJoCo's
-state: at each touchdown, each sole's heel and toe against the risers.
+state: at each touchdown, each sole's heel and toe against the risers, and how
+the base moves in the hop that follows.
 
     from melp.digit.footholds import Footholds, episode_footholds, footholds, footholds_table
 
     holds = footholds(result.logs, model, dt, sim=0)   # after BatchRollout.run(log=True)
     holds.toe_at_riser                                 # (touchdowns,) bool
+    holds.hop_velocity_mps                             # (touchdowns,) m/s
     episodes = episode_footholds([0.1], [0, 1, 2], seconds=30.0, step_height=0.04)
     print(footholds_table([0.1], [0, 1, 2], seconds=30.0, step_height=0.04))
 
@@ -22,6 +24,10 @@ Rules that matter:
   lands *at a riser* when the next riser ahead of it is at most
   :data:`RISER_CONTACT_M` away: in the next flight that toe starts against
   the riser.
+* A touchdown's *hop* runs from it to the next touchdown (the last one's, to
+  the episode's end): its velocity is the base's mean world-x velocity over
+  it, and its pitch the base's smallest and largest pitch in it (positive
+  leaning forward, the attitude of :func:`melp.eval.trials.attitude_from_quaternion`).
 * The episodes are :mod:`melp.eval`'s step trials: the terrain ``steps`` (or
   ``single_step``) of ``step_height``, a heading command, and seed ``s`` with
   its initial speed (:func:`melp.eval.trials.initial_qvels`), so that a row is
@@ -29,9 +35,11 @@ Rules that matter:
   at that height and seed.
 
 ``python -m melp.digit.footholds [--controller trained] [--commands 0.1]
-[--seeds 0,1,2] [--step-height 0.04] [--terrain steps] [--seconds 30]`` prints, per command and
-seed, how long the robot hopped, how many risers it passed, and how many of
-its touchdowns landed a sole across a riser or a toe at one.
+[--seeds 0,1,2] [--step-height 0.04] [--terrain steps] [--seconds 30]
+[--hops]`` prints, per command and seed, how long the robot hopped, how many
+risers it passed, how many of its touchdowns landed a sole across a riser or a
+toe at one, its fastest hop and its pitch. With ``--hops`` a table per episode
+follows, a row per touchdown.
 """
 
 from __future__ import annotations
@@ -66,6 +74,12 @@ class Footholds:
     """(n, 2) the sole's rearmost x (m, world)."""
     toe_x: np.ndarray
     """(n, 2) the sole's foremost x (m, world)."""
+    base_x: np.ndarray
+    """(n,) the base's x (m, world)."""
+    hop_velocity_mps: np.ndarray
+    """(n,) the base's mean x velocity over the hop that the touchdown starts (m/s, world)."""
+    hop_pitch_deg: np.ndarray
+    """(n, 2) the base's smallest and largest pitch over that hop (deg, forward positive)."""
     risers: tuple[float, ...] = STEP_RISERS
     """x (m, world) of the terrain's risers, in order along +x."""
 
@@ -106,6 +120,8 @@ def footholds(logs: dict, model: mujoco.MjModel, dt: float, sim: int = 0,
     """The touchdowns of simulation ``sim`` of a ``BatchRollout.run(log=True)``'s
     ``logs`` (its first ``length`` control steps of ``dt`` s; default: all), on
     ``terrain`` (``steps`` or ``single_step``: whose risers)."""
+    from melp.eval.trials import attitude_from_quaternion
+
     risers = _risers(terrain)
     check_logs(logs, ("qpos", "foot_contact"), dt, sim, min_flight_s)
 
@@ -122,7 +138,15 @@ def footholds(logs: dict, model: mujoco.MjModel, dt: float, sim: int = 0,
         for k, (foot, corner) in enumerate(zip(feet, corners, strict=True)):
             x = (data.xpos[foot] + corner @ data.xmat[foot].reshape(3, 3).T)[:, 0]
             heel[row, k], toe[row, k] = x.min(), x.max()
-    return Footholds(landings * dt, heel, toe, risers)
+    pitch_deg = np.degrees(attitude_from_quaternion(qpos[:, 3:7])[:, 1])
+    ends = np.append(landings[1:], len(qpos) - 1)[: len(landings)].astype(int)
+    velocity, pitch = np.full(len(landings), np.nan), np.zeros((len(landings), 2))
+    for row, (start, end) in enumerate(zip(landings, ends, strict=True)):
+        if end > start:
+            velocity[row] = (qpos[end, 0] - qpos[start, 0]) / ((end - start) * dt)
+        span = pitch_deg[start : end + 1]
+        pitch[row] = span.min(), span.max()
+    return Footholds(landings * dt, heel, toe, qpos[landings, 0], velocity, pitch, risers)
 
 
 def _risers(terrain: str) -> tuple[float, ...]:
@@ -163,25 +187,60 @@ def episode_footholds(commands: list[float], seeds: list[int], seconds: float,
 
 def footholds_table(commands: list[float], seeds: list[int], seconds: float,
                     step_height: float, controller: str = "trained",
-                    terrain: str = "steps") -> str:  # fmt: skip
-    """A Markdown table of :func:`episode_footholds`."""
+                    terrain: str = "steps", hops: bool = False) -> str:  # fmt: skip
+    """A Markdown table of :func:`episode_footholds`, a row per episode; with
+    ``hops``, then a table per episode, a row per touchdown (:func:`hops_table`)."""
     risers = _risers(terrain)
     where = (f"risers at x = {risers[0]:.1f} m + {risers[1] - risers[0]:.1f} m k"
              if len(risers) > 1 else f"one riser at x = {risers[0]:.1f} m")  # fmt: skip
     rows = [f"{terrain} of {step_height:.3f} m, {where}", "",
             "| command (m/s) | seed | survived (s) | risers passed | touchdowns "
-            "| a sole across a riser | a toe at a riser | the last toes at a riser (s) |",
-            "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+            "| a sole across a riser | a toe at a riser | the last toes at a riser (s) "
+            "| fastest hop (m/s) | pitch (°) |",
+            "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     episodes = episode_footholds(commands, seeds, seconds, step_height, controller, terrain)
     runs = [(command, seed) for command in commands for seed in seeds]
     for (command, seed), (holds, survived) in zip(runs, episodes, strict=True):
         last = ", ".join(f"{t:.2f}" for t in holds.time_s[holds.toe_at_riser][-3:]) or "–"
+        speeds = holds.hop_velocity_mps[np.isfinite(holds.hop_velocity_mps)]
+        fastest = f"{speeds.max():.2f}" if len(speeds) else "–"
+        pitch = "–"
+        if len(holds.time_s):
+            pitch = _degrees(holds.hop_pitch_deg[:, 0].min(), holds.hop_pitch_deg[:, 1].max())
         rows.append(f"| {command:.2f} | {seed} | {survived:.2f} | {holds.risers_passed} "
                     f"| {len(holds.time_s)} | {int(holds.across_riser.sum())} "
-                    f"| {int(holds.toe_at_riser.sum())} | {last} |")  # fmt: skip
+                    f"| {int(holds.toe_at_riser.sum())} | {last} "
+                    f"| {fastest} | {pitch} |")  # fmt: skip
     rows += ["", f"a toe at a riser: within {RISER_CONTACT_M * 100:.0f} cm behind it at the "
-                 "touchdown (MuJoCo's soles and contacts)"]  # fmt: skip
+                 "touchdown; a hop: from a touchdown to the next, the base's mean x velocity "
+                 "and its pitch (forward positive) over it (MuJoCo's soles, contacts and "
+                 "base)"]  # fmt: skip
+    if hops:
+        for (command, seed), (holds, survived) in zip(runs, episodes, strict=True):
+            rows += ["", f"command {command:.2f} m/s, seed {seed}, survived {survived:.2f} s",
+                     "", hops_table(holds)]  # fmt: skip
     return "\n".join(rows)
+
+
+def hops_table(holds: Footholds) -> str:
+    """A Markdown table of one episode's touchdowns: when, the base's x, the hop
+    that follows (its velocity and pitch), and whether a sole lands across a
+    riser or a toe at one."""
+    rows = ["| touchdown (s) | base x (m) | hop velocity (m/s) | hop pitch (°) "
+            "| a sole across a riser | a toe at a riser |",
+            "|---|---|---|---|---|---|"]  # fmt: skip
+    for k, time_s in enumerate(holds.time_s):
+        velocity = holds.hop_velocity_mps[k]
+        rows.append(f"| {time_s:.2f} | {holds.base_x[k]:.3f} "
+                    f"| {'–' if np.isnan(velocity) else f'{velocity:.2f}'} "
+                    f"| {_degrees(*holds.hop_pitch_deg[k])} "
+                    f"| {'yes' if holds.across_riser[k] else ''} "
+                    f"| {'yes' if holds.toe_at_riser[k] else ''} |")  # fmt: skip
+    return "\n".join(rows)
+
+
+def _degrees(low: float, high: float) -> str:
+    return f"{low:.1f} … {high:.1f}"
 
 
 def _seeds(text: str) -> list[int]:
@@ -207,9 +266,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--terrain", default="steps", choices=tuple(RISERS),
                         help="the 30-step staircase or one step "
                              "(default: %(default)s)")  # fmt: skip
+    parser.add_argument("--hops", action="store_true",
+                        help="then each episode's touchdowns, a row each")  # fmt: skip
     return run_diagnostic(parser, argv, lambda args, commands: footholds_table(
         commands, _seeds(args.seeds), args.seconds, args.step_height, args.controller,
-        args.terrain))  # fmt: skip
+        args.terrain, args.hops))  # fmt: skip
 
 
 if __name__ == "__main__":
