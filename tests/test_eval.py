@@ -165,6 +165,9 @@ def test_a_tiny_evaluation_yields_every_metric_and_a_table(tiny_initial):
     metrics = tiny_initial
     assert set(metrics) == set(METRIC_KEYS)
     assert 0.0 < metrics["hop_period_s"] < 1.0, metrics
+    # One seed: the signed drift is the drift's own vector.
+    heading, lateral = metrics["drift_in_place_velocity_mps"]
+    assert np.hypot(heading, lateral) == pytest.approx(metrics["drift_in_place_mps"], abs=2e-4)
     assert metrics["push_forward_40N_s"] <= TINY.seconds
     table = markdown_table({"initial": metrics})
     assert "| max incline (deg) |" in table and "Soni et al." in table
@@ -174,7 +177,8 @@ def test_a_tiny_evaluation_yields_every_metric_and_a_table(tiny_initial):
 @pytest.mark.parametrize(
     "subset",
     [["max_decline_deg"], ["max_single_step_height_m"],
-     ["max_pitch_deg", "drift_in_place_mps", "peak_motor_power_w"],
+     ["max_pitch_deg", "drift_in_place_mps", "drift_in_place_velocity_mps",
+      "peak_motor_power_w"],
      ["push_lateral_30N_s", "turn_tracking_rms_rad", "lateral_tracking_rms_mps",
       "transfer_mass_1.1_perpetual", "max_velocity_mps"]],
     ids=["a terrain sweep", "the single step", "slow and in place", "one of each"],

@@ -319,6 +319,8 @@ def evaluate(
         drift = [window_velocity(r, config) for r in in_place]
         m["drift_in_place_mps"] = median([None if d is None else float(np.hypot(*d))
                                           for d in drift])  # fmt: skip
+        signed = [median([None if d is None else float(d[k]) for d in drift]) for k in (0, 1)]
+        m["drift_in_place_velocity_mps"] = None if signed[0] is None else signed
         in_place_hops = [hops(r, config) for r in in_place]
         m["hop_height_m"] = median([float(np.median(h.clearance)) if h.clearance.size else None
                                     for h in in_place_hops])  # fmt: skip
@@ -470,7 +472,7 @@ METRIC_KEYS = (
     "max_decline_deg", "max_lateral_mps", "max_step_height_m", "max_single_step_height_m",
     "heading_tracking_rms_mps",
     "lateral_tracking_rms_mps", "yaw_tracking_rms_rad", "turn_tracking_rms_rad",
-    "drift_in_place_mps", "roll_range_deg",
+    "drift_in_place_mps", "drift_in_place_velocity_mps", "roll_range_deg",
     "pitch_range_deg", "yaw_range_deg", "hop_height_m", "hop_period_s", "peak_joint_speed_rad_s",
     "peak_motor_power_w", "velocities_passed_mps",
     *(f"transfer_{n}_{k}" for n in TRANSFERS for k in ("survival_s", "perpetual",
@@ -483,7 +485,8 @@ METRIC_TRIALS: dict[str, str] = {
                      "push_lateral_30N_perpetual"), "push"),
     **dict.fromkeys(("max_pitch_deg", "roll_range_deg", "pitch_range_deg", "yaw_range_deg",
                      "peak_joint_speed_rad_s", "peak_motor_power_w"), "slow"),
-    **dict.fromkeys(("drift_in_place_mps", "hop_height_m", "hop_period_s"), "in_place"),
+    **dict.fromkeys(("drift_in_place_mps", "drift_in_place_velocity_mps", "hop_height_m",
+                     "hop_period_s"), "in_place"),
     "max_lateral_mps": "lateral", "lateral_tracking_rms_mps": "lateral",
     "yaw_tracking_rms_rad": "yaw", "turn_tracking_rms_rad": "turn",
     "heading_tracking_rms_mps": "transfer",
